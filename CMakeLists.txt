@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.18...3.31)
+project(hybridvr LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+
+option(HYBRIDVR_SANITIZE "Build the core with AddressSanitizer + UBSan" OFF)
+
+# The core: plain C++ with no Python in it.
+add_library(hybridvr_core STATIC
+  src/core/sample_store.cpp
+  src/core/rasterize.cpp
+  src/core/composite.cpp
+)
+target_include_directories(hybridvr_core PUBLIC src/core)
+set_target_properties(hybridvr_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_link_libraries(hybridvr_core PUBLIC OpenMP::OpenMP_CXX)
+target_compile_options(hybridvr_core PRIVATE -Wall -Wextra -O3)
+if(HYBRIDVR_SANITIZE)
+  target_compile_options(hybridvr_core PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(hybridvr_core PUBLIC -fsanitize=address,undefined)
+endif()
+
+# NOMINSIZE: nanobind's default -Os made numeric kernels 2-5x slower.
+nanobind_add_module(_core NB_STATIC NOMINSIZE
+  src/core/bindings/module.cpp
+  src/core/bindings/bind_raster.cpp
+  src/core/bindings/bind_store.cpp
+  src/core/bindings/bind_composite.cpp
+)
+target_link_libraries(_core PRIVATE hybridvr_core)
+install(TARGETS _core LIBRARY DESTINATION hybridvr)

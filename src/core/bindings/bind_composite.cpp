@@ -1,0 +1,65 @@
+// Classification and compositing.
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
+
+#include <optional>
+#include <stdexcept>
+
+#include "common.h"
+#include "composite.h"
+
+namespace hybridvr::bindings {
+
+namespace {
+
+nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, const CArray<float, nb::shape<-1, 3>>& color_table,
+                          std::pair<double, double> color_domain, const CArray<float, nb::ndim<1>>& opacity_table,
+                          std::pair<double, double> opacity_domain, int color_channel, int opacity_channel,
+                          double unit_distance, double early_termination,
+                          std::optional<CArray<float, nb::ndim<2>>> background_depth,
+                          std::optional<CArray<int32_t, nb::ndim<1>>> tiles) {
+  const Frame frame = frame_from_dict(frame_dict);
+  if (frame.width != store.width() || frame.height != store.height() || frame.samples != store.samples())
+    throw std::invalid_argument("composite: frame and sample store sizes differ");
+  if (color_channel >= store.channels() || opacity_channel >= store.channels())
+    throw std::invalid_argument("composite: channel index beyond the store's channels");
+  CompositeOptions o;
+  o.color = table_from(color_table.data(), color_table.size(), color_domain, 3);
+  o.opacity = table_from(opacity_table.data(), opacity_table.size(), opacity_domain, 1);
+  o.color_channel = color_channel;
+  o.opacity_channel = opacity_channel;
+  o.unit_distance = unit_distance;
+  o.early_termination = early_termination;
+  if (background_depth) {
+    if (background_depth->shape(0) != size_t(frame.height) || background_depth->shape(1) != size_t(frame.width))
+      throw std::invalid_argument("composite: background_depth must be (height, width)");
+    o.background_depth = background_depth->data();
+  }
+  std::vector<int32_t> tile_list;
+  if (tiles) tile_list.assign(tiles->data(), tiles->data() + tiles->size());
+  for (int32_t t : tile_list)
+    if (t < 0 || t >= store.num_tiles()) throw std::invalid_argument("composite: tile index out of range");
+  std::vector<float> rgba(size_t(frame.width) * frame.height * 4, 0.0f);
+  CompositeStats stats;
+  {
+    nb::gil_scoped_release release;
+    composite(store, frame, o, tiles ? &tile_list : nullptr, rgba.data(), stats);
+  }
+  nb::dict d;
+  d["samples_composited"] = stats.samples_composited;
+  d["samples_nan"] = stats.samples_nan;
+  d["rays_terminated_early"] = stats.rays_terminated_early;
+  return nb::make_tuple(to_numpy(std::move(rgba), {size_t(frame.height), size_t(frame.width), 4}), d);
+}
+
+}  // namespace
+
+void bind_composite(nb::module_& m) {
+  m.def("composite", &composite_store, nb::arg("store"), nb::arg("frame"), nb::arg("color_table"),
+        nb::arg("color_domain"), nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("color_channel"),
+        nb::arg("opacity_channel"), nb::arg("unit_distance"), nb::arg("early_termination"),
+        nb::arg("background_depth").none() = nb::none(), nb::arg("tiles").none() = nb::none(),
+        "Classifies and composites front to back; returns (rgba (H, W, 4) float32, stats).");
+}
+
+}  // namespace hybridvr::bindings

@@ -1,0 +1,127 @@
+// The 3D rasterization sampler: stage 1, stage 3, and the single-tet test hook.
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/vector.h>
+
+#include <stdexcept>
+#include <string>
+
+#include "common.h"
+#include "rasterize.h"
+
+namespace hybridvr::bindings {
+
+namespace {
+
+using Points = CArray<double, nb::shape<-1, 3>>;
+using Int64s = CArray<int64_t, nb::ndim<1>>;
+using Doubles = CArray<double, nb::ndim<1>>;
+
+/// The arrays of one mesh piece as Python hands them over (already validated there).
+struct MeshArrays {
+  Points camera_points, world_points;
+  Int64s connectivity, offsets;
+  CArray<uint8_t, nb::ndim<1>> cell_types;
+  std::vector<Doubles> fields;
+  std::vector<bool> per_node;
+
+  MeshView view(int64_t first_global_id) const {
+    MeshView m;
+    m.points = camera_points.data();
+    m.world_points = world_points.data();
+    m.num_points = int64_t(camera_points.shape(0));
+    m.connectivity = connectivity.data();
+    m.offsets = offsets.data();
+    m.cell_types = cell_types.data();
+    m.num_cells = int64_t(cell_types.shape(0));
+    if (fields.empty() || fields.size() > size_t(kMaxChannels) || fields.size() != per_node.size())
+      throw std::invalid_argument("rasterize: need 1 or 2 fields with matching per_node flags");
+    m.num_channels = int(fields.size());
+    for (size_t c = 0; c < fields.size(); ++c) {
+      const size_t want = per_node[c] ? size_t(m.num_points) : size_t(m.num_cells);
+      if (fields[c].shape(0) != want)
+        throw std::invalid_argument("rasterize: field " + std::to_string(c) + " has " +
+                                    std::to_string(fields[c].shape(0)) + " values, expected " + std::to_string(want));
+      m.fields[c] = FieldView{fields[c].data(), per_node[c]};
+    }
+    if (world_points.shape(0) != camera_points.shape(0) || offsets.shape(0) != cell_types.shape(0) + 1)
+      throw std::invalid_argument("rasterize: inconsistent mesh array lengths");
+    return m;
+  }
+};
+
+nb::dict stats_dict(const RasterStats& s) {
+  nb::dict d;
+  d["elements_sampled"] = s.elements_sampled;
+  d["elements_deferred"] = s.elements_deferred;
+  d["elements_culled"] = s.elements_culled;
+  d["elements_skipped_degenerate"] = s.elements_skipped_degenerate;
+  d["elements_unsupported"] = s.elements_unsupported;
+  d["samples_written"] = s.samples_written;
+  d["overlapping_writes"] = s.overlapping_writes;
+  d["nearest_candidates"] = s.nearest_candidates;
+  return d;
+}
+
+nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, int64_t large_element_samples,
+                 bool nearest, const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
+                 int opacity_channel, int64_t first_global_id) {
+  const MeshView view = mesh.view(first_global_id);
+  const Frame frame = frame_from_dict(frame_dict);
+  RasterOptions options;
+  options.large_element_samples = large_element_samples;
+  options.nearest = nearest;
+  options.opacity = table_from(opacity_table.data(), opacity_table.size(), opacity_domain, 1);
+  options.opacity_channel = opacity_channel;
+  RasterStats stats;
+  std::vector<int64_t> deferred;
+  {
+    nb::gil_scoped_release release;
+    deferred = rasterize_stage1(view, frame, options, store, stats);
+  }
+  const size_t n = deferred.size();
+  return nb::make_tuple(to_numpy(std::move(deferred), {n}), stats_dict(stats));
+}
+
+nb::dict stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
+                const CArray<int32_t, nb::ndim<1>>& tiles) {
+  const MeshView view = mesh.view(0);
+  const Frame frame = frame_from_dict(frame_dict);
+  std::vector<int64_t> list(elements.data(), elements.data() + elements.size());
+  for (int64_t e : list)
+    if (e < 0 || e >= view.num_cells) throw std::invalid_argument("rasterize_stage3: element index out of range");
+  std::vector<int32_t> own(tiles.data(), tiles.data() + tiles.size());
+  RasterStats stats;
+  {
+    nb::gil_scoped_release release;
+    rasterize_stage3(view, frame, list, own, store, stats);
+  }
+  return stats_dict(stats);
+}
+
+nb::ndarray<nb::numpy, int32_t> screen_tet(const CArray<double, nb::shape<4, 3>>& vertices) {
+  double v[4][3];
+  for (int i = 0; i < 4; ++i)
+    for (int k = 0; k < 3; ++k) v[i][k] = vertices.data()[3 * i + k];
+  std::vector<int32_t> out = rasterize_screen_tet(v);
+  const size_t n = out.size() / 3;
+  return to_numpy(std::move(out), {n, 3});
+}
+
+}  // namespace
+
+void bind_raster(nb::module_& m) {
+  nb::class_<MeshArrays>(m, "MeshArrays", "One mesh piece's arrays for the rasterizer (camera and world points).")
+      .def(nb::init<Points, Points, Int64s, Int64s, CArray<uint8_t, nb::ndim<1>>, std::vector<Doubles>, std::vector<bool>>(),
+           nb::arg("camera_points"), nb::arg("world_points"), nb::arg("connectivity"), nb::arg("offsets"),
+           nb::arg("cell_types"), nb::arg("fields"), nb::arg("per_node"));
+  m.def("rasterize_stage1", &stage1, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"),
+        nb::arg("large_element_samples"), nb::arg("nearest"), nb::arg("opacity_table"), nb::arg("opacity_domain"),
+        nb::arg("opacity_channel"), nb::arg("first_global_id"),
+        "Stage 1: samples small elements into store; returns (deferred element indices, stats).");
+  m.def("rasterize_stage3", &stage3, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
+        nb::arg("tiles"), "Stage 3: samples `elements` over the listed tiles only; returns stats.");
+  m.def("rasterize_screen_tet", &screen_tet, nb::arg("vertices"),
+        "Lattice points (K, 3) int32 (x, y, d) owned by a tetrahedron given in screen space.");
+}
+
+}  // namespace hybridvr::bindings

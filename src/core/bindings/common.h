@@ -1,0 +1,58 @@
+// Shared helpers of the thin nanobind layer: array aliases and dict conversions.
+#pragma once
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+
+#include <cstdint>
+#include <vector>
+
+#include "frame.h"
+#include "mesh_view.h"
+
+namespace hybridvr::bindings {
+
+namespace nb = nanobind;
+
+template <class T, class... Shape>
+using CArray = nb::ndarray<const T, nb::c_contig, nb::device::cpu, Shape...>;
+
+void bind_store(nb::module_& m);
+void bind_raster(nb::module_& m);
+void bind_composite(nb::module_& m);
+
+/// Frame from ViewFrame.as_core_dict().
+inline Frame frame_from_dict(const nb::dict& d) {
+  Frame f;
+  f.width = nb::cast<int>(d["width"]);
+  f.height = nb::cast<int>(d["height"]);
+  f.samples = nb::cast<int>(d["samples"]);
+  f.near = nb::cast<double>(d["near"]);
+  f.far = nb::cast<double>(d["far"]);
+  f.dz = nb::cast<double>(d["dz"]);
+  f.perspective = nb::cast<bool>(d["perspective"]);
+  f.tan_half = nb::cast<double>(d["tan_half"]);
+  f.aspect = nb::cast<double>(d["aspect"]);
+  f.parallel_scale = nb::cast<double>(d["parallel_scale"]);
+  return f;
+}
+
+/// A transfer-function table over [domain[0], domain[1]].
+inline Table1D table_from(const float* entries, size_t count, std::pair<double, double> domain, int stride) {
+  Table1D t;
+  t.entries = entries;
+  t.size = int(count / stride);
+  t.stride = stride;
+  t.lo = domain.first;
+  t.hi = domain.second;
+  return t;
+}
+
+/// Wraps a std::vector in a numpy array that owns it.
+template <class T>
+nb::ndarray<nb::numpy, T> to_numpy(std::vector<T>&& v, std::initializer_list<size_t> shape) {
+  auto* owned = new std::vector<T>(std::move(v));
+  nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+  return nb::ndarray<nb::numpy, T>(owned->data(), shape, owner);
+}
+
+}  // namespace hybridvr::bindings

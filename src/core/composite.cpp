@@ -1,0 +1,124 @@
+#include "composite.h"
+
+#include <omp.h>
+
+#include <cmath>
+
+namespace hybridvr {
+namespace {
+
+constexpr int kTilePixels = kTileSize * kTileSize;
+
+/// Per-pixel state of one tile's rays.
+struct TileRays {
+  float color[kTilePixels][3];
+  float alpha[kTilePixels];
+  float exponent[kTilePixels];  // segment length / unit distance
+  int last_slice[kTilePixels];  // slices >= this are behind geometry (or off the image)
+  bool done[kTilePixels];
+};
+
+void prepare_rays(const Frame& frame, const CompositeOptions& o, int tx0, int ty0, TileRays& rays, int& active) {
+  active = 0;
+  for (int y = 0; y < kTileSize; ++y)
+    for (int x = 0; x < kTileSize; ++x) {
+      const int p = y * kTileSize + x, w = tx0 + x, h = ty0 + y;
+      rays.color[p][0] = rays.color[p][1] = rays.color[p][2] = rays.alpha[p] = 0.0f;
+      const bool on_image = w < frame.width && h < frame.height;
+      rays.done[p] = !on_image;
+      rays.last_slice[p] = 0;
+      if (!on_image) continue;
+      ++active;
+      const double cos_theta = frame.cos_theta(w, h);
+      rays.exponent[p] = float(frame.dz / cos_theta / o.unit_distance);
+      int last = frame.samples;
+      if (o.background_depth) {
+        const double depth = o.background_depth[int64_t(h) * frame.width + w];
+        // Sample s lies at distance z_s / cos(theta) along the ray; keep those in front.
+        if (std::isfinite(depth) || std::isnan(depth)) {
+          last = 0;
+          while (last < frame.samples && frame.slice_z(last) / cos_theta < depth) ++last;
+        }
+      }
+      rays.last_slice[p] = last;
+    }
+}
+
+void composite_tile(const SampleStore& store, const Frame& frame, const CompositeOptions& o, int tile,
+                    float* rgba, CompositeStats& stats) {
+  const int tx0 = (tile % store.tiles_x()) * kTileSize, ty0 = (tile / store.tiles_x()) * kTileSize;
+  TileRays rays;
+  int active;
+  prepare_rays(frame, o, tx0, ty0, rays, active);
+  const float termination = float(o.early_termination);
+  for (int chunk = 0; chunk < store.chunks() && active > 0; ++chunk) {
+    const float* brick = store.brick(tile, chunk);
+    if (!brick) continue;
+    const float* color_plane = brick + o.color_channel * kBrickSamples;
+    const float* opacity_plane = brick + o.opacity_channel * kBrickSamples;
+    for (int d = 0; d < kChunkDepth && active > 0; ++d) {
+      const int s = chunk * kChunkDepth + d;
+      if (s >= frame.samples) break;
+      for (int p = 0; p < kTilePixels; ++p) {
+        const int offset = d * kTilePixels + p;
+        if (rays.done[p] || is_empty(brick[offset])) continue;
+        if (s >= rays.last_slice[p]) {
+          rays.done[p] = true, --active;
+          continue;
+        }
+        const float cv = color_plane[offset], ov = opacity_plane[offset];
+        if (cv != cv || ov != ov) {
+          ++stats.samples_nan;
+          continue;
+        }
+        ++stats.samples_composited;
+        const float a = o.opacity.lookup(ov);
+        if (!(a > 0.0f)) continue;
+        const float corrected = a >= 1.0f ? 1.0f : float(-std::expm1(rays.exponent[p] * std::log1p(-double(a))));
+        const float weight = (1.0f - rays.alpha[p]) * corrected;
+        float rgb[3];
+        o.color.lookup3(cv, rgb);
+        for (int k = 0; k < 3; ++k) rays.color[p][k] += weight * rgb[k];
+        rays.alpha[p] += weight;
+        if (rays.alpha[p] >= termination) {
+          rays.done[p] = true, --active;
+          ++stats.rays_terminated_early;
+        }
+      }
+    }
+  }
+  for (int y = 0; y < kTileSize; ++y)
+    for (int x = 0; x < kTileSize; ++x) {
+      const int w = tx0 + x, h = ty0 + y, p = y * kTileSize + x;
+      if (w >= frame.width || h >= frame.height) continue;
+      float* out = rgba + (int64_t(h) * frame.width + w) * 4;
+      const float a = rays.alpha[p];
+      for (int k = 0; k < 3; ++k) out[k] = a > 0.0f ? rays.color[p][k] / a : 0.0f;
+      out[3] = a;
+    }
+}
+
+}  // namespace
+
+void composite(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
+               const std::vector<int32_t>* tiles, float* rgba, CompositeStats& stats) {
+  std::vector<int32_t> all;
+  if (!tiles) {
+    all.resize(store.num_tiles());
+    for (int t = 0; t < store.num_tiles(); ++t) all[t] = t;
+    tiles = &all;
+  }
+  const int64_t n = int64_t(tiles->size());
+  int64_t composited = 0, nans = 0, terminated = 0;
+#pragma omp parallel for schedule(dynamic, 4) reduction(+ : composited, nans, terminated)
+  for (int64_t i = 0; i < n; ++i) {
+    CompositeStats local;
+    composite_tile(store, frame, options, (*tiles)[i], rgba, local);
+    composited += local.samples_composited, nans += local.samples_nan, terminated += local.rays_terminated_early;
+  }
+  stats.samples_composited += composited;
+  stats.samples_nan += nans;
+  stats.rays_terminated_early += terminated;
+}
+
+}  // namespace hybridvr

@@ -1,0 +1,385 @@
+#include "rasterize.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "cells/geometry.h"
+#include "scan.h"
+
+namespace hybridvr {
+namespace {
+
+constexpr double kLatticeEps = 1e-7;  // screen units: keeps lattice points on a box face
+
+/// One element's nodes (camera and world space, plus the centroid) and field values.
+template <class Shape>
+struct LoadedElement {
+  static constexpr int n = Shape::num_nodes;
+  double cam[n + 1][3];  // index n: centroid
+  double world[n][3];
+  double nodal[kMaxChannels][n];
+  double constant[kMaxChannels];
+  double lo[kMaxChannels], hi[kMaxChannels];
+  bool per_node[kMaxChannels];
+  int channels;
+
+  LoadedElement(const MeshView& mesh, int64_t e) : channels(mesh.num_channels) {
+    const int64_t* nodes = mesh.nodes_of(e);
+    for (int k = 0; k < 3; ++k) cam[n][k] = 0.0;
+    for (int i = 0; i < n; ++i)
+      for (int k = 0; k < 3; ++k) {
+        cam[i][k] = mesh.points[3 * nodes[i] + k];
+        world[i][k] = mesh.world_points[3 * nodes[i] + k];
+        cam[n][k] += cam[i][k] / n;
+      }
+    for (int c = 0; c < channels; ++c) {
+      per_node[c] = mesh.fields[c].per_node;
+      if (!per_node[c]) {
+        constant[c] = lo[c] = hi[c] = mesh.fields[c].values[e];
+        continue;
+      }
+      lo[c] = std::numeric_limits<double>::infinity(), hi[c] = -lo[c];
+      for (int i = 0; i < n; ++i) {
+        nodal[c][i] = mesh.fields[c].values[nodes[i]];
+        lo[c] = std::min(lo[c], nodal[c][i]), hi[c] = std::max(hi[c], nodal[c][i]);
+      }
+    }
+  }
+  /// Mean node value (or the cell value) of channel c: the value at the centre.
+  double center_value(int c) const {
+    if (!per_node[c]) return constant[c];
+    double sum = 0.0;
+    for (int i = 0; i < n; ++i) sum += nodal[c][i];
+    return sum / n;
+  }
+};
+
+/// Stores NaN as the one quiet NaN, so it never collides with the empty marker.
+inline float to_stored(double v) {
+  return v == v ? float(v) : std::numeric_limits<float>::quiet_NaN();
+}
+/// Interpolation never leaves the node values' range; NaN passes through.
+inline double clamp_to(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+/// Field values at camera-space points inside one element, with the element's own
+/// interpolation: linear for tets, the inverse isoparametric map for the other shapes.
+template <class Shape>
+struct Interpolator {
+  const LoadedElement<Shape>& el;
+  double gradient[kMaxChannels][3];
+  double param[3] = {Shape::center[0], Shape::center[1], Shape::center[2]};
+
+  explicit Interpolator(const LoadedElement<Shape>& element) : el(element) {
+    if constexpr (Shape::num_nodes == 4) prepare_linear();
+  }
+
+  void prepare_linear() {
+    const auto& x = el.cam;
+    double m[3][3];
+    for (int i = 0; i < 3; ++i)
+      for (int k = 0; k < 3; ++k) m[i][k] = x[i + 1][k] - x[0][k];
+    const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                       m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                       m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    for (int c = 0; c < el.channels; ++c) {
+      if (!el.per_node[c] || det == 0.0) {
+        gradient[c][0] = gradient[c][1] = gradient[c][2] = 0.0;
+        continue;
+      }
+      const double df[3] = {el.nodal[c][1] - el.nodal[c][0], el.nodal[c][2] - el.nodal[c][0],
+                            el.nodal[c][3] - el.nodal[c][0]};
+      // Cramer's rule for m * g = df.
+      for (int col = 0; col < 3; ++col) {
+        double a[3][3];
+        for (int i = 0; i < 3; ++i)
+          for (int k = 0; k < 3; ++k) a[i][k] = k == col ? df[i] : m[i][k];
+        gradient[c][col] = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
+                            a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
+                            a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])) / det;
+      }
+    }
+  }
+
+  void evaluate(const double p[3], float* out) {
+    if constexpr (Shape::num_nodes == 4) {
+      for (int c = 0; c < el.channels; ++c) {
+        double v = el.constant[c];
+        if (el.per_node[c])
+          v = el.nodal[c][0] + gradient[c][0] * (p[0] - el.cam[0][0]) +
+              gradient[c][1] * (p[1] - el.cam[0][1]) + gradient[c][2] * (p[2] - el.cam[0][2]);
+        out[c] = to_stored(clamp_to(v, el.lo[c], el.hi[c]));
+      }
+    } else {
+      bool need_param = false;
+      for (int c = 0; c < el.channels; ++c) need_param |= el.per_node[c];
+      if (need_param && !world_to_parametric<Shape>(nodes(), p, param)) {
+        for (int k = 0; k < 3; ++k) param[k] = Shape::center[k];  // restart from the centre
+        world_to_parametric<Shape>(nodes(), p, param);
+      }
+      for (int c = 0; c < el.channels; ++c) {
+        double v = el.constant[c];
+        if (el.per_node[c]) v = interpolate<Shape>(param, el.nodal[c]);
+        out[c] = to_stored(clamp_to(v, el.lo[c], el.hi[c]));
+      }
+    }
+  }
+
+  const double (&nodes() const)[Shape::num_nodes][3] {
+    return reinterpret_cast<const double(&)[Shape::num_nodes][3]>(el.cam);
+  }
+};
+
+/// Slices [lo, hi] whose plane the depth interval [zmin, zmax) can reach, within [d0, d1].
+inline void slice_range(const Frame& frame, double zmin, double zmax, int d0, int d1, int& lo, int& hi) {
+  lo = std::max(d0, int(std::ceil(frame.depth_of(zmin))) - 1);
+  hi = std::min(d1, int(std::floor(frame.depth_of(zmax))) + 1);
+}
+
+/// The per-element kernel: writes the samples element e owns inside `rect` (a part of
+/// tile `tile`). Returns the number of samples newly filled.
+template <class Shape>
+int64_t rasterize_element(const MeshView& mesh, const Frame& frame, int64_t e, const Footprint& fp,
+                          const PixelRect& rect, int tile, SampleStore& store, int64_t& overlaps) {
+  const LoadedElement<Shape> el(mesh, e);
+  SubTet subtets[kMaxSubTets];
+  const int num_subtets = build_subtets<Shape>(el.world, subtets);
+  Interpolator<Shape> interp(el);
+  const int tile_x0 = (tile % store.tiles_x()) * kTileSize, tile_y0 = (tile / store.tiles_x()) * kTileSize;
+  int64_t written = 0;
+  for (int t = 0; t < num_subtets; ++t) {
+    double v[4][3];
+    double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
+    for (int i = 0; i < 4; ++i) {
+      for (int k = 0; k < 3; ++k) v[i][k] = el.cam[subtets[t].v[i]][k];
+      zmin = std::min(zmin, v[i][2]), zmax = std::max(zmax, v[i][2]);
+    }
+    int s_lo, s_hi;
+    slice_range(frame, zmin, zmax, fp.d0, fp.d1, s_lo, s_hi);
+    for (int s = s_lo; s <= s_hi; ++s) {
+      const double z = frame.slice_z(s);
+      double poly[4][2];
+      const int n = slice_tet(v, z, poly);
+      if (n == 0) continue;
+      const double kx = frame.x_scale(z), ky = frame.y_scale(z);
+      const double cx = frame.x_offset(), cy = frame.y_offset();
+      for (int i = 0; i < n; ++i) poly[i][0] = poly[i][0] * kx + cx, poly[i][1] = poly[i][1] * ky + cy;
+      float* brick = nullptr;
+      const int offset_d = (s % kChunkDepth) * kTileSize * kTileSize;
+      scan_polygon(poly, n, rect, [&](int x, int y) {
+        const double p[3] = {(x - cx) / kx, (y - cy) / ky, z};
+        float values[kMaxChannels];
+        interp.evaluate(p, values);
+        if (!brick) brick = store.touch_brick(tile, s / kChunkDepth);
+        const int offset = offset_d + (y - tile_y0) * kTileSize + (x - tile_x0);
+        if (store_sample(brick, offset, el.channels, values)) ++written;
+        else ++overlaps;
+      });
+    }
+  }
+  return written;
+}
+
+template <class Shape>
+Footprint footprint_of(const MeshView& mesh, const Frame& frame, int64_t e, int64_t large_element_samples) {
+  constexpr int n = Shape::num_nodes;
+  const LoadedElement<Shape> el(mesh, e);
+  Footprint fp{0, -1, 0, -1, 0, -1, 0, Footprint::Culled};
+  double lo[3], hi[3];
+  for (int k = 0; k < 3; ++k) {
+    lo[k] = hi[k] = el.cam[0][k];
+    for (int i = 1; i < n; ++i) lo[k] = std::min(lo[k], el.cam[i][k]), hi[k] = std::max(hi[k], el.cam[i][k]);
+  }
+  const double diag = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                                (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  SubTet subtets[kMaxSubTets];
+  const int num_subtets = build_subtets<Shape>(el.world, subtets);
+  double volume6 = 0.0;
+  for (int t = 0; t < num_subtets; ++t) {
+    const int* s = subtets[t].v;
+    volume6 += std::fabs(tet_volume6(el.cam[s[0]], el.cam[s[1]], el.cam[s[2]], el.cam[s[3]]));
+  }
+  if (!(diag > 0.0) || !(volume6 > 6e-12 * diag * diag * diag)) {
+    fp.status = Footprint::Degenerate;
+    return fp;
+  }
+  const double zmin = lo[2], zmax = hi[2];
+  if (zmax < frame.near || zmin > frame.far) return fp;
+  // Screen box: under perspective, clip at the near plane first (points behind the eye
+  // do not project); the clipped hull's corners are nodes in front plus edge crossings.
+  double sx0 = std::numeric_limits<double>::infinity(), sx1 = -sx0, sy0 = sx0, sy1 = -sx0;
+  auto add = [&](double x, double y, double z) {
+    const double X = x * frame.x_scale(z) + frame.x_offset(), Y = y * frame.y_scale(z) + frame.y_offset();
+    sx0 = std::min(sx0, X), sx1 = std::max(sx1, X), sy0 = std::min(sy0, Y), sy1 = std::max(sy1, Y);
+  };
+  const double z_cut = frame.perspective ? frame.near : -std::numeric_limits<double>::infinity();
+  for (int i = 0; i < n; ++i) {
+    if (el.cam[i][2] >= z_cut) add(el.cam[i][0], el.cam[i][1], el.cam[i][2]);
+    for (int j = i + 1; j < n && zmin < z_cut; ++j) {
+      const double *a = el.cam[i], *b = el.cam[j];
+      if ((a[2] < z_cut) == (b[2] < z_cut)) continue;
+      const double t = (z_cut - a[2]) / (b[2] - a[2]);
+      add(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), z_cut);
+    }
+  }
+  const double dmin = frame.depth_of(std::max(zmin, frame.near)), dmax = frame.depth_of(zmax);
+  if (sx1 < -0.5 || sx0 > frame.width - 0.5 || sy1 < -0.5 || sy0 > frame.height - 0.5 ||
+      dmax < -0.5 || dmin > frame.samples - 0.5)
+    return fp;
+  fp.x0 = std::max(0, int(std::ceil(sx0 - kLatticeEps)));
+  fp.x1 = std::min(frame.width - 1, int(std::floor(sx1 + kLatticeEps)));
+  fp.y0 = std::max(0, int(std::ceil(sy0 - kLatticeEps)));
+  fp.y1 = std::min(frame.height - 1, int(std::floor(sy1 + kLatticeEps)));
+  fp.d0 = std::max(0, int(std::ceil(dmin - kLatticeEps)));
+  fp.d1 = std::min(frame.samples - 1, int(std::floor(dmax + kLatticeEps)));
+  if (fp.x0 <= fp.x1 && fp.y0 <= fp.y1 && fp.d0 <= fp.d1)
+    fp.lattice_points = int64_t(fp.x1 - fp.x0 + 1) * (fp.y1 - fp.y0 + 1) * (fp.d1 - fp.d0 + 1);
+  fp.status = fp.lattice_points > large_element_samples ? Footprint::Large : Footprint::Small;
+  return fp;
+}
+
+/// Nearest-rule candidate of an element that contains no sample: the lattice point
+/// nearest its centroid, if that point is on the grid.
+template <class Shape>
+bool nearest_candidate(const MeshView& mesh, const Frame& frame, int64_t e, const RasterOptions& options,
+                       Candidate& out) {
+  const LoadedElement<Shape> el(mesh, e);
+  const double* c = el.cam[Shape::num_nodes];
+  if (frame.perspective && c[2] <= 0.0) return false;
+  const double X = c[0] * frame.x_scale(c[2]) + frame.x_offset();
+  const double Y = c[1] * frame.y_scale(c[2]) + frame.y_offset();
+  const double D = frame.depth_of(c[2]);
+  const double w = std::floor(X + 0.5), h = std::floor(Y + 0.5), s = std::floor(D + 0.5);
+  if (w < 0 || w >= frame.width || h < 0 || h >= frame.height || s < 0 || s >= frame.samples) return false;
+  out.pixel = int64_t(h) * frame.width + int64_t(w);
+  out.depth = int32_t(s);
+  out.element_id = mesh.first_global_id + e;
+  out.values[0] = out.values[1] = 0.0f;
+  for (int k = 0; k < el.channels; ++k) out.values[k] = to_stored(el.center_value(k));
+  const float a = out.values[options.opacity_channel];
+  out.opacity = a == a ? options.opacity.lookup(a) : 0.0f;
+  return true;
+}
+
+/// The scheduling shared by both stages: bins `elements` (with footprints `fps`) to the
+/// tiles they overlap (only tiles with tile_mask != 0 when a mask is given) and samples
+/// tile by tile in parallel. wrote[i] is set when elements[i] filled a sample.
+void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
+                     const std::vector<Footprint>& fps, const std::vector<char>* tile_mask,
+                     SampleStore& store, std::vector<uint8_t>* wrote, RasterStats& stats) {
+  const int num_tiles = store.num_tiles(), tiles_x = store.tiles_x();
+  std::vector<int64_t> start(num_tiles + 1, 0);
+  auto for_each_tile = [&](const Footprint& fp, auto&& f) {
+    if (fp.lattice_points == 0) return;
+    for (int ty = fp.y0 / kTileSize; ty <= fp.y1 / kTileSize; ++ty)
+      for (int tx = fp.x0 / kTileSize; tx <= fp.x1 / kTileSize; ++tx) {
+        const int tile = ty * tiles_x + tx;
+        if (!tile_mask || (*tile_mask)[tile]) f(tile);
+      }
+  };
+  for (size_t i = 0; i < elements.size(); ++i) for_each_tile(fps[i], [&](int tile) { ++start[tile + 1]; });
+  for (int t = 0; t < num_tiles; ++t) start[t + 1] += start[t];
+  std::vector<int64_t> binned(start[num_tiles]);
+  std::vector<int64_t> fill(start.begin(), start.end() - 1);
+  for (size_t i = 0; i < elements.size(); ++i) for_each_tile(fps[i], [&](int tile) { binned[fill[tile]++] = int64_t(i); });
+
+  int64_t written = 0, overlaps = 0;
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps)
+  for (int tile = 0; tile < num_tiles; ++tile) {
+    const int tx0 = (tile % tiles_x) * kTileSize, ty0 = (tile / tiles_x) * kTileSize;
+    for (int64_t k = start[tile]; k < start[tile + 1]; ++k) {
+      const int64_t i = binned[k];
+      const Footprint& fp = fps[i];
+      const PixelRect rect{std::max(fp.x0, tx0), std::min(fp.x1, tx0 + kTileSize - 1), std::max(fp.y0, ty0),
+                           std::min(fp.y1, ty0 + kTileSize - 1)};
+      int64_t n = 0;
+      dispatch_cell_type(mesh.cell_types[elements[i]], [&](auto shape) {
+        n = rasterize_element<decltype(shape)>(mesh, frame, elements[i], fp, rect, tile, store, overlaps);
+      });
+      written += n;
+      if (n && wrote) __atomic_store_n(&(*wrote)[i], uint8_t(1), __ATOMIC_RELAXED);
+    }
+  }
+  stats.samples_written += written;
+  stats.overlapping_writes += overlaps;
+  store.add_overlapping_writes(overlaps);
+}
+
+}  // namespace
+
+Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e, int64_t large_element_samples) {
+  Footprint fp{0, -1, 0, -1, 0, -1, 0, Footprint::Unsupported};
+  dispatch_cell_type(mesh.cell_types[e], [&](auto shape) {
+    fp = footprint_of<decltype(shape)>(mesh, frame, e, large_element_samples);
+  });
+  return fp;
+}
+
+std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame, const RasterOptions& options,
+                                      SampleStore& store, RasterStats& stats) {
+  const int64_t m = mesh.num_cells;
+  std::vector<Footprint> fps(m);
+#pragma omp parallel for schedule(static, 4096)
+  for (int64_t e = 0; e < m; ++e) fps[e] = element_footprint(mesh, frame, e, options.large_element_samples);
+
+  std::vector<int64_t> small, deferred;
+  std::vector<Footprint> small_fps;
+  for (int64_t e = 0; e < m; ++e) {
+    switch (fps[e].status) {
+      case Footprint::Small: small.push_back(e), small_fps.push_back(fps[e]); break;
+      case Footprint::Large: deferred.push_back(e); break;
+      case Footprint::Culled: ++stats.elements_culled; break;
+      case Footprint::Degenerate: ++stats.elements_skipped_degenerate; break;
+      case Footprint::Unsupported: ++stats.elements_unsupported; break;
+    }
+  }
+  fps.clear();
+  fps.shrink_to_fit();
+  stats.elements_sampled += int64_t(small.size());
+  stats.elements_deferred += int64_t(deferred.size());
+
+  std::vector<uint8_t> wrote(small.size(), 0);
+  sample_by_tiles(mesh, frame, small, small_fps, nullptr, store, &wrote, stats);
+
+  if (options.nearest) {
+    for (size_t i = 0; i < small.size(); ++i) {
+      if (wrote[i]) continue;
+      Candidate c;
+      bool ok = false;
+      dispatch_cell_type(mesh.cell_types[small[i]], [&](auto shape) {
+        ok = nearest_candidate<decltype(shape)>(mesh, frame, small[i], options, c);
+      });
+      if (ok) store.candidates().push_back(c), ++stats.nearest_candidates;
+    }
+  }
+  return deferred;
+}
+
+void rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
+                      const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats) {
+  std::vector<Footprint> fps(elements.size());
+#pragma omp parallel for schedule(static, 256)
+  for (int64_t i = 0; i < int64_t(elements.size()); ++i)
+    fps[i] = element_footprint(mesh, frame, elements[i], std::numeric_limits<int64_t>::max());
+  std::vector<char> mask(store.num_tiles(), 0);
+  for (int32_t t : own_tiles)
+    if (t >= 0 && t < store.num_tiles()) mask[t] = 1;
+  sample_by_tiles(mesh, frame, elements, fps, &mask, store, nullptr, stats);
+}
+
+std::vector<int32_t> rasterize_screen_tet(const double (&v)[4][3]) {
+  std::vector<int32_t> out;
+  double zmin = v[0][2], zmax = v[0][2];
+  for (int i = 1; i < 4; ++i) zmin = std::min(zmin, v[i][2]), zmax = std::max(zmax, v[i][2]);
+  const PixelRect everywhere{-(1 << 30), 1 << 30, -(1 << 30), 1 << 30};
+  for (int d = int(std::ceil(zmin)) - 1; d <= int(std::floor(zmax)) + 1; ++d) {
+    double poly[4][2];
+    const int n = slice_tet(v, double(d), poly);
+    if (n) scan_polygon(poly, n, everywhere, [&](int x, int y) { out.insert(out.end(), {x, y, d}); });
+  }
+  return out;
+}
+
+}  // namespace hybridvr

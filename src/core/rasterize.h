@@ -1,0 +1,66 @@
+// 3D rasterization sampler (PAPER "Sampler 1"), split into the paper's two stages.
+//
+// Stage 1 classifies every element by its screen-space footprint, samples the small
+// ones and returns the large ones; stage 3 samples given (large) elements over the
+// tiles a process owns. Both run the same per-tile loop: elements are binned to the
+// 16 x 16 pixel tiles their footprint overlaps and one thread owns a tile at a time,
+// so writes need no locks and the result does not depend on the thread count.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "frame.h"
+#include "mesh_view.h"
+#include "sample_store.h"
+
+namespace hybridvr {
+
+struct RasterOptions {
+  /// An element whose screen box holds more lattice points than this is large.
+  int64_t large_element_samples = 100;
+  /// Nearest rule for elements that contain no sample (else they are dropped).
+  bool nearest = true;
+  /// Opacity of the opacity channel, used by the nearest-rule arbitrator.
+  Table1D opacity;
+  int opacity_channel = 0;
+};
+
+struct RasterStats {
+  int64_t elements_sampled = 0;
+  int64_t elements_deferred = 0;
+  int64_t elements_culled = 0;  // footprint entirely outside the sample grid
+  int64_t elements_skipped_degenerate = 0;
+  int64_t elements_unsupported = 0;  // cell type the core does not know
+  int64_t samples_written = 0;       // distinct samples newly filled
+  int64_t overlapping_writes = 0;    // a second element wrote an already written sample
+  int64_t nearest_candidates = 0;
+  int64_t nearest_filled = 0;
+};
+
+/// Screen footprint of one element: the lattice-point box it can touch, clamped to the grid.
+struct Footprint {
+  enum Status : uint8_t { Small, Large, Culled, Degenerate, Unsupported };
+  int32_t x0, x1, y0, y1, d0, d1;
+  int64_t lattice_points;  // lattice points inside the closed screen box, clamped
+  Status status;
+};
+
+/// Stage 1: samples the small elements of `mesh` into `store`; returns the local indices
+/// of the deferred large elements, in order.
+std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame,
+                                      const RasterOptions& options, SampleStore& store,
+                                      RasterStats& stats);
+
+/// Stage 3: samples `elements` of `mesh` over the tiles listed in `own_tiles` only.
+void rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
+                      const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats);
+
+/// Footprint of one element (exposed for tests and for the image partition).
+Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e,
+                            int64_t large_element_samples);
+
+/// Lattice points (x, y, d) a tetrahedron given directly in screen space covers, with
+/// the ownership rules (slices at integer d). For tests: the paper's worked example.
+std::vector<int32_t> rasterize_screen_tet(const double (&v)[4][3]);
+
+}  // namespace hybridvr

@@ -1,0 +1,125 @@
+// Slicing a tetrahedron by a depth plane and scan-converting the slice polygon with the
+// ownership rules of DESIGN "Which element writes a sample": half-open in depth (a face
+// lying in a slice plane belongs to the element on its far side), intersections computed
+// from edge endpoints in lexicographic order, and a top-left rule inside the slice.
+// Every function here is exact in the sense that two elements sharing a face produce
+// bit-identical polygon edges, so every lattice point is claimed by exactly one of them.
+#pragma once
+#include <algorithm>
+#include <cmath>
+
+namespace hybridvr {
+
+/// Inclusive rectangle of pixel indices.
+struct PixelRect {
+  int x0, x1, y0, y1;
+  bool empty() const { return x0 > x1 || y0 > y1; }
+};
+
+inline bool lex_less3(const double* a, const double* b) {
+  if (a[0] != b[0]) return a[0] < b[0];
+  if (a[1] != b[1]) return a[1] < b[1];
+  return a[2] < b[2];
+}
+
+/// Where the edge (p, q) crosses the plane third-coordinate == level; p and q are taken
+/// in lexicographic order so every element sharing the edge computes the same point.
+inline void edge_crossing(const double* p, const double* q, double level, double out[2]) {
+  const double* a = lex_less3(p, q) ? p : q;
+  const double* b = (a == p) ? q : p;
+  const double t = (level - a[2]) / (b[2] - a[2]);
+  out[0] = a[0] + t * (b[0] - a[0]);
+  out[1] = a[1] + t * (b[1] - a[1]);
+}
+
+/// Slice polygon of tetrahedron `v` with the plane v[.][2] == level, in the tet's own
+/// first two coordinates. A vertex counts as below when v[2] <= level, so a face lying in
+/// the plane is cut by the tet on its far side only. Returns the vertex count (0, 3, 4).
+inline int slice_tet(const double (&v)[4][3], double level, double out[4][2]) {
+  int below[4], above[4], nb = 0, na = 0;
+  for (int i = 0; i < 4; ++i) {
+    if (v[i][2] <= level) below[nb++] = i;
+    else above[na++] = i;
+  }
+  if (nb == 0 || na == 0) return 0;
+  if (nb == 1 || na == 1) {
+    const int lone = nb == 1 ? below[0] : above[0];
+    const int* others = nb == 1 ? above : below;
+    for (int k = 0; k < 3; ++k) edge_crossing(v[lone], v[others[k]], level, out[k]);
+    return 3;
+  }
+  // Two below, two above: the four crossing edges in cyclic order.
+  edge_crossing(v[below[0]], v[above[0]], level, out[0]);
+  edge_crossing(v[below[0]], v[above[1]], level, out[1]);
+  edge_crossing(v[below[1]], v[above[1]], level, out[2]);
+  edge_crossing(v[below[1]], v[above[0]], level, out[3]);
+  return 4;
+}
+
+namespace detail {
+
+/// One polygon edge prepared for the inside test: e(p) = (bx-ax)(py-ay) - (by-ay)(px-ax)
+/// with (a, b) in lexicographic order; `sign` orients it inward; `owns_zero` is the
+/// top-left tie: a point exactly on the edge belongs to the side a point nudged by
+/// (+eps, +eps^2) falls into.
+struct ScanEdge {
+  double ax, ay, dx, dy;
+  double sign;
+  bool owns_zero;
+};
+
+inline bool lex_less2(const double* a, const double* b) {
+  return a[0] != b[0] ? a[0] < b[0] : a[1] < b[1];
+}
+
+}  // namespace detail
+
+/// Calls visit(x, y) for every integer point (x, y) in `rect` that the convex polygon
+/// `poly` (n vertices, screen coordinates, either orientation) owns under the top-left rule.
+template <class Visit>
+inline void scan_polygon(const double (*poly)[2], int n, const PixelRect& rect, Visit&& visit) {
+  double area2 = 0.0, min_x = poly[0][0], max_x = min_x, min_y = poly[0][1], max_y = min_y;
+  for (int i = 0; i < n; ++i) {
+    const double* p = poly[i];
+    const double* q = poly[(i + 1) % n];
+    area2 += p[0] * q[1] - q[0] * p[1];
+    min_x = std::min(min_x, p[0]), max_x = std::max(max_x, p[0]);
+    min_y = std::min(min_y, p[1]), max_y = std::max(max_y, p[1]);
+  }
+  if (area2 == 0.0 || !std::isfinite(area2)) return;
+  const int x0 = std::max(rect.x0, int(std::ceil(min_x))), x1 = std::min(rect.x1, int(std::floor(max_x)));
+  const int y0 = std::max(rect.y0, int(std::ceil(min_y))), y1 = std::min(rect.y1, int(std::floor(max_y)));
+  if (x0 > x1 || y0 > y1) return;
+  const double orientation = area2 > 0 ? 1.0 : -1.0;
+  detail::ScanEdge edges[4];
+  for (int i = 0; i < n; ++i) {
+    const double* p = poly[i];
+    const double* q = poly[(i + 1) % n];
+    const bool forward = detail::lex_less2(p, q);
+    const double* a = forward ? p : q;
+    const double* b = forward ? q : p;
+    detail::ScanEdge& e = edges[i];
+    e.ax = a[0], e.ay = a[1], e.dx = b[0] - a[0], e.dy = b[1] - a[1];
+    // With this e(p), the interior of a polygon traversed p -> q lies where
+    // orientation * e_pq(p) > 0; flipping the endpoints flips the sign.
+    e.sign = forward ? orientation : -orientation;
+    const double nudge = e.dy != 0.0 ? -e.dy : e.dx;  // leading term of e(p + (eps, eps^2))
+    // A zero-length edge (a vertex lying in the slice plane, reached by two edges)
+    // constrains nothing.
+    e.owns_zero = (e.dx == 0.0 && e.dy == 0.0) || e.sign * nudge > 0.0;
+  }
+  for (int y = y0; y <= y1; ++y) {
+    double row[4];
+    for (int i = 0; i < n; ++i) row[i] = edges[i].dx * (y - edges[i].ay);
+    for (int x = x0; x <= x1; ++x) {
+      bool inside = true;
+      for (int i = 0; i < n && inside; ++i) {
+        const double e = edges[i].sign * (row[i] - edges[i].dy * (x - edges[i].ax));
+        inside = e > 0.0 || (e == 0.0 && edges[i].owns_zero);
+      }
+      if (inside) visit(x, y);
+    }
+  }
+}
+
+}  // namespace hybridvr

@@ -1,0 +1,60 @@
+"""Exceptions raised by hybridvr.
+
+Every error the library raises on bad input derives from :class:`HybridVRError`
+(and from :class:`ValueError` where the problem is a bad value), and its message
+follows the pattern ``where: what[index] = value, expected rule``, e.g.::
+
+    cells['tetra'][1042, 3] = 9001, but there are only 800 points
+
+The offending values are kept as attributes so programs can inspect them.
+"""
+
+from __future__ import annotations
+
+
+class HybridVRError(Exception):
+    """Base class of every error raised by hybridvr."""
+
+
+class InvalidMeshError(HybridVRError, ValueError):
+    """A data set (mesh, grid or point cloud) is malformed.
+
+    Attributes
+    ----------
+    array : str or None
+        Name of the offending array, e.g. ``"points"`` or ``"cells['tetra']"``.
+    index : int, tuple or None
+        First bad index in that array.
+    value : object
+        The bad value found there.
+    """
+
+    def __init__(self, message, *, array=None, index=None, value=None):
+        super().__init__(message)
+        self.array = array
+        self.index = index
+        self.value = value
+
+
+class InvalidCameraError(HybridVRError, ValueError):
+    """A camera is degenerate or has an out-of-range parameter."""
+
+
+class InvalidTransferFunctionError(HybridVRError, ValueError):
+    """Transfer-function control points are unsorted, out of [0, 1] or malformed."""
+
+
+class InvalidParameterError(HybridVRError, ValueError):
+    """A parameter of :func:`hybridvr.render` (or the CLI) is out of range."""
+
+
+class FieldError(HybridVRError, ValueError):
+    """A requested field is missing, has the wrong length, or has no finite value."""
+
+
+class ReadError(HybridVRError, ValueError):
+    """A file cannot be read or its content does not match its format."""
+
+
+class OutputError(HybridVRError, OSError):
+    """An output file cannot be written (missing folder, no permission, refusal to overwrite)."""
