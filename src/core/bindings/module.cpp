@@ -1,8 +1,13 @@
 // hybridvr._core: the compiled core. Each area binds itself in its own file.
+#include <omp.h>
+
 #include "common.h"
 
 NB_MODULE(_core, m) {
   m.doc() = "hybridvr's C++ core: samplers, sample store and compositing.";
+  m.def("set_num_threads", [](int n) { omp_set_num_threads(n); }, nanobind::arg("n"),
+        "Sets the number of OpenMP threads of later calls.");
+  m.def("get_max_threads", []() { return omp_get_max_threads(); }, "OpenMP threads a call will use.");
   hybridvr::bindings::bind_store(m);
   hybridvr::bindings::bind_raster(m);
   hybridvr::bindings::bind_composite(m);

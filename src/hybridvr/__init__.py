@@ -1,0 +1,20 @@
+"""hybridvr: a parallel hybrid sample-based volume renderer (Childs, Duchaineau, Ma 2006).
+
+The flat public API::
+
+    import hybridvr
+    mesh = hybridvr.UnstructuredMesh(points, {"tetra": tets}, point_data={"T": t})
+    result = hybridvr.render(mesh, "T", width=800, height=600, samples=500)
+    result.save("T.png")
+"""
+
+from . import errors
+from .camera import Camera, ViewFrame
+from .mesh import UnstructuredMesh
+from .render import render
+from .result import RenderResult
+from .transfer import TransferFunction
+
+__version__ = "0.1.0"
+
+__all__ = ["Camera", "RenderResult", "TransferFunction", "UnstructuredMesh", "ViewFrame", "errors", "render"]

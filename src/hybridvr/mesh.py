@@ -1,0 +1,255 @@
+"""Data kinds hybridvr renders. This module holds :class:`UnstructuredMesh`; field
+selection (:func:`select_field`) is shared by every kind."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate
+from .errors import FieldError, InvalidMeshError
+
+#: meshio block name -> (VTK cell type code, nodes per cell)
+CELL_BLOCKS = {
+    "tetra": (10, 4),
+    "hexahedron": (12, 8),
+    "wedge": (13, 6),
+    "pyramid": (14, 5),
+}
+_NODES_OF_TYPE = {code: k for code, k in CELL_BLOCKS.values()}
+_NAME_OF_TYPE = {code: name for name, (code, _) in CELL_BLOCKS.items()}
+
+
+@dataclass(frozen=True)
+class SelectedField:
+    """One scalar field ready for sampling.
+
+    Attributes
+    ----------
+    name : str
+        The field's name as requested, e.g. ``"velocity:magnitude"``.
+    values : (N,) float64 ndarray
+        One value per node (``per_node``) or per cell.
+    per_node : bool
+    """
+
+    name: str
+    values: np.ndarray
+    per_node: bool
+
+    def finite_range(self):
+        """(min, max) over the finite values; FieldError if there is none."""
+        finite = self.values[np.isfinite(self.values)]
+        if finite.size == 0:
+            raise FieldError(f"field {self.name!r}: no finite value in {self.values.size} values")
+        return float(finite.min()), float(finite.max())
+
+
+def _scalar_from(values, name, component):
+    """A 1-D float64 view of a scalar field or of a vector field's component/magnitude."""
+    if values.ndim == 1:
+        if component is not None:
+            raise FieldError(f"field {name!r} is a scalar; it has no component {component!r}")
+        return np.asarray(values, dtype=np.float64)
+    k = values.shape[1]
+    if component in (None, "magnitude"):
+        return np.linalg.norm(np.asarray(values, dtype=np.float64), axis=1)
+    index = {"x": 0, "y": 1, "z": 2}.get(component, component)
+    try:
+        index = int(index)
+    except (TypeError, ValueError):
+        raise FieldError(f"field {name!r}: component {component!r}, expected magnitude, x, y, z or 0..{k - 1}") from None
+    if not 0 <= index < k:
+        raise FieldError(f"field {name!r}: component {index} out of range, it has {k} components")
+    return np.ascontiguousarray(values[:, index], dtype=np.float64)
+
+
+def select_field(point_data, cell_data, spec):
+    """Find field `spec` ("name", "name:magnitude", "name:x", "name:1") among the data.
+
+    ``spec=None`` takes the first point field, else the first cell field.
+
+    Raises
+    ------
+    FieldError
+        If the field does not exist (the message lists the fields there are).
+    """
+    if spec is None:
+        if point_data:
+            spec = next(iter(point_data))
+        elif cell_data:
+            spec = next(iter(cell_data))
+        else:
+            raise FieldError("the data has no point or cell field to render")
+    if not isinstance(spec, str):
+        raise FieldError(f"field = {spec!r}, expected a field name (str)")
+    name, _, component = spec.partition(":") if spec not in point_data and spec not in cell_data else (spec, "", "")
+    component = component or None
+    for data, per_node in ((point_data, True), (cell_data, False)):
+        if name in data:
+            return SelectedField(spec, _scalar_from(data[name], name, component), per_node)
+    known = [*point_data, *cell_data]
+    raise FieldError(f"field {name!r} not found; the data has {', '.join(map(repr, known)) or 'no fields'}")
+
+
+class UnstructuredMesh:
+    """A mesh of tetrahedra, hexahedra, wedges and pyramids (VTK node order).
+
+    Parameters
+    ----------
+    points : (N, 3) float ndarray
+        Node coordinates.
+    cells : dict of str to (M, k) int ndarray
+        Blocks keyed by meshio names ``"tetra"`` (k=4), ``"hexahedron"`` (8),
+        ``"wedge"`` (6), ``"pyramid"`` (5). Cells are numbered in block order.
+    point_data : dict of str to (N,) or (N, c) ndarray, optional
+        Node-centred fields, float32 or float64 (vectors render their magnitude).
+    cell_data : dict of str to (M,) ndarray or list of per-block arrays, optional
+        Cell-centred fields in cell order (or meshio's list of one array per block).
+
+    Raises
+    ------
+    InvalidMeshError
+        Naming the array and the first bad index and value: wrong shapes or dtypes,
+        indices out of range, non-finite coordinates, field length mismatch, unknown
+        cell type.
+
+    Notes
+    -----
+    Degenerate (zero-volume) cells are skipped when rendering and counted in
+    ``stats["elements_skipped_degenerate"]``; inverted cells render like the others.
+
+    Examples
+    --------
+    >>> import numpy as np, hybridvr
+    >>> pts = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    >>> mesh = hybridvr.UnstructuredMesh(pts, {"tetra": [[0, 1, 2, 3]]},
+    ...                                  point_data={"f": [0., 1, 2, 3]})
+    >>> mesh.num_cells, mesh.bounds
+    (1, (0.0, 1.0, 0.0, 1.0, 0.0, 1.0))
+    """
+
+    def __init__(self, points, cells, point_data=None, cell_data=None):
+        self.points = _validate.points_array(points)
+        if not isinstance(cells, dict) or not cells:
+            raise InvalidMeshError(f"cells: expected a non-empty dict of block name -> (M, k) array, got {type(cells).__name__}")
+        blocks, types = [], []
+        for name, block in cells.items():
+            if name not in CELL_BLOCKS:
+                raise InvalidMeshError(
+                    f"cells: unknown cell block {name!r}; expected one of {', '.join(CELL_BLOCKS)}", array="cells", value=name)
+            code, k = CELL_BLOCKS[name]
+            block = _validate.index_array(block, f"cells[{name!r}]", num_points=len(self.points), width=k)
+            blocks.append(block.ravel())
+            types.append(np.full(len(block), code, dtype=np.uint8))
+        self._set_topology(np.concatenate(blocks), np.concatenate(types))
+        self._set_fields(point_data, cell_data, block_sizes=[len(t) for t in types])
+
+    @classmethod
+    def from_vtk(cls, points, connectivity, offsets, cell_types, point_data=None, cell_data=None):
+        """Build from the VTK / PyVista layout.
+
+        Parameters
+        ----------
+        points : (N, 3) float ndarray
+        connectivity : (K,) int ndarray
+            Node indices of all cells, concatenated.
+        offsets : (M + 1,) or (M,) int ndarray
+            Start offsets with a trailing total (VTK 9, PyVista), or the end offsets of
+            VTK XML files.
+        cell_types : (M,) int ndarray
+            VTK codes 10 (tetra), 12 (hexahedron), 13 (wedge), 14 (pyramid).
+        point_data, cell_data : dict, optional
+            As for the constructor; cell fields in cell order.
+
+        Examples
+        --------
+        >>> import numpy as np, hybridvr
+        >>> pts = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+        >>> m = hybridvr.UnstructuredMesh.from_vtk(pts, [0, 1, 2, 3], [0, 4], [10])
+        >>> m.cell_types.tolist()
+        [10]
+        """
+        self = cls.__new__(cls)
+        self.points = _validate.points_array(points)
+        types = _validate.real_array(cell_types, "cell_types")
+        if types.ndim != 1 or len(types) == 0 or not np.issubdtype(types.dtype, np.integer):
+            raise InvalidMeshError(f"cell_types: shape {types.shape} dtype {types.dtype}, expected (M,) integers, M > 0")
+        known = np.isin(types, list(_NODES_OF_TYPE))
+        if not known.all():
+            i = int(np.flatnonzero(~known)[0])
+            raise InvalidMeshError(
+                f"cell_types[{i}] = {types[i]}, expected a VTK code in 10 (tetra), 12 (hexahedron), 13 (wedge), 14 (pyramid)",
+                array="cell_types", index=i, value=int(types[i]))
+        types = types.astype(np.uint8)
+        connectivity = _validate.index_array(connectivity, "connectivity", num_points=len(self.points))
+        if connectivity.ndim != 1:
+            raise InvalidMeshError(f"connectivity: shape {connectivity.shape}, expected (K,)")
+        offsets = _validate.real_array(offsets, "offsets")
+        if offsets.ndim != 1 or not np.issubdtype(offsets.dtype, np.integer):
+            raise InvalidMeshError(f"offsets: shape {offsets.shape} dtype {offsets.dtype}, expected (M + 1,) integers")
+        offsets = offsets.astype(np.int64)
+        if len(offsets) == len(types):  # VTK XML: end offsets
+            offsets = np.concatenate([[0], offsets])
+        if len(offsets) != len(types) + 1 or offsets[0] != 0 or offsets[-1] != len(connectivity):
+            raise InvalidMeshError(
+                f"offsets: {len(offsets)} entries from {offsets[0]} to {offsets[-1]}, expected {len(types) + 1} "
+                f"from 0 to len(connectivity) = {len(connectivity)}", array="offsets")
+        sizes = np.diff(offsets)
+        expected = np.vectorize(_NODES_OF_TYPE.get, otypes=[np.int64])(types)
+        bad = sizes != expected
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InvalidMeshError(
+                f"offsets: cell {i} ({_NAME_OF_TYPE[int(types[i])]}) has {sizes[i]} nodes, expected {expected[i]}",
+                array="offsets", index=i, value=int(sizes[i]))
+        self._set_topology(connectivity, types, offsets)
+        self._set_fields(point_data, cell_data, block_sizes=None)
+        return self
+
+    def _set_topology(self, connectivity, cell_types, offsets=None):
+        self.connectivity = connectivity
+        self.cell_types = cell_types
+        if offsets is None:
+            sizes = np.vectorize(_NODES_OF_TYPE.get, otypes=[np.int64])(cell_types) if len(cell_types) else np.zeros(0, np.int64)
+            offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.offsets = offsets
+
+    def _set_fields(self, point_data, cell_data, block_sizes):
+        self.point_data = {}
+        for name, values in (point_data or {}).items():
+            self.point_data[str(name)] = _validate.field_array(
+                values, f"point_data[{name!r}]", length=len(self.points), what="point")
+        self.cell_data = {}
+        for name, values in (cell_data or {}).items():
+            if isinstance(values, (list, tuple)) and block_sizes is not None and len(values) == len(block_sizes) \
+                    and all(np.ndim(v) >= 1 for v in values) and len(block_sizes) > 1:
+                values = np.concatenate([np.asarray(v) for v in values])
+            elif isinstance(values, (list, tuple)) and len(values) == 1 and np.ndim(values[0]) >= 1:
+                values = values[0]
+            self.cell_data[str(name)] = _validate.field_array(
+                values, f"cell_data[{name!r}]", length=self.num_cells, what="cell")
+
+    @property
+    def num_points(self):
+        return len(self.points)
+
+    @property
+    def num_cells(self):
+        return len(self.cell_types)
+
+    @property
+    def bounds(self):
+        """(xmin, xmax, ymin, ymax, zmin, zmax) of the points."""
+        lo, hi = self.points.min(axis=0), self.points.max(axis=0)
+        return tuple(float(v) for pair in zip(lo, hi) for v in pair)
+
+    def field(self, spec=None):
+        """The :class:`SelectedField` named by `spec` (see :func:`select_field`)."""
+        return select_field(self.point_data, self.cell_data, spec)
+
+    def __repr__(self):
+        counts = {_NAME_OF_TYPE[c]: int(n) for c, n in zip(*np.unique(self.cell_types, return_counts=True))}
+        fields = [*self.point_data, *self.cell_data]
+        return f"UnstructuredMesh({self.num_points} points, cells={counts}, fields={fields})"

@@ -1,0 +1,114 @@
+"""RenderResult: the picture a render produced, its counters, and how to save it."""
+
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .errors import OutputError
+
+
+def check_output_path(path, *, overwrite=True):
+    """Fail early (before a long render) when `path` cannot be written.
+
+    Raises
+    ------
+    OutputError
+        If the folder does not exist or is not writable, or the file exists and
+        `overwrite` is False.
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise OutputError(f"{path}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{path}: folder {folder} is not writable")
+    if path.exists() and not overwrite:
+        raise OutputError(f"{path}: file exists (refusing to overwrite)")
+    return path
+
+
+def write_atomically(path, data: bytes):
+    """Write `data` to `path` through a temporary file and a rename, so a crash never
+    leaves a half-written file and an existing file is replaced only on success."""
+    path = check_output_path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class RenderResult:
+    """One rendered frame.
+
+    Attributes
+    ----------
+    rgba : (H, W, 4) float32 ndarray
+        Colour (not premultiplied) and accumulated opacity, before the background.
+    stats : dict
+        Work counters (DESIGN "Stats").
+    background : (3,) float64 ndarray
+    background_image : (H, W, 3) ndarray or None
+    frame : ViewFrame
+        The view actually used (camera, near/far, image size).
+    """
+
+    def __init__(self, rgba, stats, *, background, background_image=None, frame=None, camera=None):
+        self.rgba = rgba
+        self.stats = stats
+        self.background = np.asarray(background, dtype=np.float64)
+        self.background_image = background_image
+        self.frame = frame
+        self.camera = camera
+
+    def image(self):
+        """(H, W, 3) uint8 RGB: the volume over the background, no gamma.
+
+        ``round(clip(C + (1 - A) * background, 0, 1) * 255)`` with C the premultiplied colour.
+        """
+        rgb = self.rgba[..., :3].astype(np.float64)
+        alpha = self.rgba[..., 3:4].astype(np.float64)
+        under = self.background_image if self.background_image is not None else self.background
+        composed = rgb * alpha + (1.0 - alpha) * np.asarray(under, dtype=np.float64)
+        return np.round(np.clip(composed, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+    def rgba8(self):
+        """(H, W, 4) uint8 of the volume alone (straight alpha), for transparent PNGs."""
+        return np.round(np.clip(self.rgba, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+    def png_bytes(self, *, transparent=False):
+        from PIL import Image
+
+        buffer = io.BytesIO()
+        array = self.rgba8() if transparent else self.image()
+        Image.fromarray(array, mode="RGBA" if transparent else "RGB").save(buffer, format="PNG")
+        return buffer.getvalue()
+
+    def save(self, path, *, transparent=False):
+        """Write a PNG (RGB, or RGBA with ``transparent=True``) or, for a ``.npy`` path,
+        the float32 rgba array; atomically (temporary file + rename)."""
+        path = Path(path)
+        if path.suffix.lower() == ".npy":
+            buffer = io.BytesIO()
+            np.save(buffer, self.rgba)
+            write_atomically(path, buffer.getvalue())
+        else:
+            write_atomically(path, self.png_bytes(transparent=transparent))
+        return path
+
+    def _repr_png_(self):
+        return self.png_bytes()
+
+    def __repr__(self):
+        h, w = self.rgba.shape[:2]
+        seconds = sum(self.stats.get("seconds", {}).values())
+        return f"RenderResult({w}x{h}, {seconds:.3f} s)"

@@ -1,0 +1,463 @@
+"""Transfer functions: map scalar values to colour and opacity.
+
+A :class:`TransferFunction` holds two piecewise-linear functions of the data
+value (RGB and opacity) and VTK's scalar opacity unit distance.  The renderer
+samples it into :class:`TransferTables` once per frame; the exact
+:meth:`TransferFunction.evaluate` is the reference those tables are tested on.
+As in VTK, values outside the control points take the end point's colour and
+opacity (clamping).  Control points may share a value to make a step; exactly
+at that value the last of them wins.  NaN values are transparent black.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from hybridvr.errors import InvalidParameterError, InvalidTransferFunctionError
+
+__all__ = ["TransferFunction", "TransferTables", "default_unit_distance"]
+
+_PRESETS = {
+    "default": {"colormap": "viridis"},
+    "thermal": {"colormap": "inferno"},
+    "grayscale": {"colormap": "gray"},
+}
+
+
+def _fmt(x):
+    """Format a user value for an error message without numpy's ``np.float64(...)`` noise."""
+    if isinstance(x, (str, bytes)):
+        return repr(x)
+    if isinstance(x, numbers.Integral):
+        return str(int(x))
+    if isinstance(x, numbers.Real):
+        return repr(float(x))
+    try:
+        items = list(x)
+    except TypeError:
+        return repr(x)
+    return "(" + ", ".join(_fmt(i) for i in items) + ")"
+
+
+def _as_tuple(x, n):
+    try:
+        t = None if isinstance(x, (str, bytes)) else tuple(x)
+    except TypeError:
+        t = None
+    return t if t is not None and len(t) == n else None
+
+
+def _real(x):
+    """``float(x)`` for a real scalar, None for anything else (strings included)."""
+    ok = isinstance(x, numbers.Real) and not isinstance(x, bool)
+    return float(x) if ok else None
+
+
+def _parse_points(points, name, *, rgb):
+    """Validate ``[(value, alpha), ...]`` or ``[(value, (r, g, b)), ...]``."""
+    shape = "(value, (r, g, b))" if rgb else "(value, alpha)"
+    what = "colour components" if rgb else "opacity"
+    if isinstance(points, (str, bytes)) or not hasattr(points, "__len__"):
+        raise InvalidTransferFunctionError(
+            f"{name} = {points!r}: expected a list of {shape} control points")
+    if len(points) == 0:
+        raise InvalidTransferFunctionError(f"{name} = []: need at least one control point")
+    xs, ys = [], []
+    # Control-point lists are short, so a plain loop gives the best messages.
+    for i, item in enumerate(points):
+        where = f"{name}[{i}] = {_fmt(item)}"
+        pair = _as_tuple(item, 2) or (None, None)
+        value = _real(pair[0])
+        if value is not None and not math.isfinite(value):
+            raise InvalidTransferFunctionError(f"{where}: value must be a finite number")
+        c = [_real(v) for v in (_as_tuple(pair[1], 3) or [None] if rgb else [pair[1]])]
+        if value is None or any(v is None for v in c):
+            raise InvalidTransferFunctionError(f"{where}: expected a {shape} pair of numbers")
+        if any(math.isnan(v) for v in c):
+            raise InvalidTransferFunctionError(f"{where}: {what} must not be NaN")
+        if any(not 0.0 <= v <= 1.0 for v in c):
+            raise InvalidTransferFunctionError(f"{where}: {what} must be in [0, 1]")
+        if xs and value < xs[-1]:
+            raise InvalidTransferFunctionError(
+                f"{where}: control points must be sorted by value (non-decreasing), "
+                f"but the previous value is {xs[-1]!r}")
+        xs.append(value)
+        ys.append(c if rgb else c[0])
+    return np.array(xs), np.array(ys, dtype=np.float64)
+
+
+def _parse_range(r, name, error):
+    where = f"{name} = {_fmt(r)}"
+    t = _as_tuple(r, 2)
+    if t is None:
+        raise error(f"{where}: expected a (min, max) pair")
+    lo, hi = _real(t[0]), _real(t[1])
+    if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
+        raise error(f"{where}: both ends must be finite numbers")
+    if lo > hi:
+        raise error(f"{where}: min must not exceed max")
+    return (lo, hi)
+
+
+def _resolve_colormap(colormap):
+    """Return the colormap as normalized control points ``(pos (k,), rgb (k, 3))`` and a label."""
+    import cmap  # deferred: importing cmap costs ~0.2 s and only TF construction needs it
+
+    if isinstance(colormap, str):
+        try:
+            cm = cmap.Colormap(colormap)
+        except (ValueError, KeyError, TypeError):
+            names = sorted(cmap.Colormap.catalog().short_keys())
+            close = difflib.get_close_matches(colormap, names, n=3)
+            hint = f"did you mean {', '.join(map(repr, close))}? " if close else ""
+            raise InvalidTransferFunctionError(
+                f"colormap = {colormap!r}: unknown colormap name; {hint}valid names include "
+                "'viridis', 'inferno', 'coolwarm', 'gray', 'turbo' (any name known to cmap)"
+            ) from None
+        label = colormap
+    elif isinstance(colormap, cmap.Colormap):
+        cm, label = colormap, colormap.name
+    else:
+        try:
+            arr = np.array(colormap, dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = np.empty((0, 0))
+        if arr.ndim != 2 or arr.shape[1] not in (3, 4) or arr.shape[0] == 0:
+            given = _fmt(colormap) if arr.ndim <= 1 else f"<array of shape {arr.shape}>"
+            raise InvalidTransferFunctionError(
+                f"colormap = {given}: expected a cmap name, a cmap.Colormap "
+                "or an (n, 3)/(n, 4) array of RGB(A) in [0, 1]")
+        bad = np.isnan(arr) | (arr < 0) | (arr > 1)
+        if bad.any():
+            i = int(np.argmax(bad.any(axis=1)))
+            raise InvalidTransferFunctionError(
+                f"colormap[{i}] = {_fmt(arr[i])}: colour components must be in [0, 1], not NaN")
+        n = arr.shape[0]
+        return np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1), arr[:, :3].copy(), arr.tolist()
+    colors = np.asarray(cm.color_stops.color_array, dtype=np.float64)[:, :3]
+    if cm.interpolation == "nearest":
+        # cmap (like matplotlib) gives colour i to the bin [i/n, (i+1)/n): build those steps.
+        n = len(colors)
+        edges = np.arange(n + 1) / n
+        pos = np.column_stack([edges[:-1], edges[1:]]).ravel()
+        return pos, np.repeat(colors, 2, axis=0), label
+    pos = np.asarray(cm.color_stops.stops, dtype=np.float64)
+    order = np.argsort(pos, kind="stable")
+    return pos[order], colors[order], label
+
+
+def _interp(x, xp, fp):
+    """Clamped piecewise-linear interpolation; unlike np.interp, repeated ``xp`` make steps."""
+    x = np.asarray(x, dtype=np.float64)
+    k = len(xp)
+    if k == 1:
+        return np.broadcast_to(fp[0], x.shape + fp.shape[1:]).copy()
+    i = np.searchsorted(xp, x, side="right")
+    j = np.clip(i, 1, k - 1)
+    x0, x1 = xp[j - 1], xp[j]
+    dx = x1 - x0
+    with np.errstate(invalid="ignore", over="ignore"):
+        t = np.clip((x - x0) / np.where(dx > 0, dx, 1.0), 0.0, 1.0)
+    # Outside the points the clip above is not enough when the end points repeat.
+    t = np.where(i == 0, 0.0, np.where(i >= k, 1.0, t))
+    if fp.ndim == 2:
+        t = t[..., None]
+    # This form is exact on flat segments and, through the where, at t == 1.
+    f0, f1 = fp[j - 1], fp[j]
+    return np.clip(np.where(t == 1.0, f1, f0 + t * (f1 - f0)), 0.0, 1.0)
+
+
+def _widen(lo, hi):
+    return (lo - 0.5, hi + 0.5) if lo == hi else (lo, hi)
+
+
+def default_unit_distance(bounds):
+    """The renderer's default scalar opacity unit distance for a data set.
+
+    It is 1/100 of the diagonal of the bounding box, so that the look of a data
+    set does not depend on its units; 1.0 when the box is a single point.
+
+    Parameters
+    ----------
+    bounds : array_like
+        ``(xmin, xmax, ymin, ymax, zmin, zmax)`` as VTK, or
+        ``[[xmin, ymin, zmin], [xmax, ymax, zmax]]``.
+
+    Examples
+    --------
+    >>> default_unit_distance((0, 3, 0, 4, 0, 0))
+    0.05
+    >>> default_unit_distance([[-1, -1, -1], [1, 1, 1]])  # doctest: +ELLIPSIS
+    0.0346...
+    >>> default_unit_distance((2, 2, 2, 2, 2, 2))
+    1.0
+    """
+    try:
+        b = np.asarray(bounds, dtype=np.float64)
+    except (TypeError, ValueError):
+        b = np.empty(0)
+    if b.shape not in ((6,), (2, 3)):
+        raise InvalidParameterError(
+            f"bounds = {_fmt(bounds)}: expected (xmin, xmax, ymin, ymax, zmin, zmax) "
+            "or [[xmin, ymin, zmin], [xmax, ymax, zmax]]")
+    lo, hi = (b[0::2], b[1::2]) if b.shape == (6,) else b
+    if not np.isfinite(b).all() or (hi < lo).any():
+        raise InvalidParameterError(f"bounds = {_fmt(bounds)}: need finite bounds with min <= max")
+    diagonal = float(np.linalg.norm(hi - lo))
+    return diagonal / 100.0 if diagonal > 0 else 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class TransferTables:
+    """A transfer function sampled for the renderer.
+
+    Entry ``i`` of a table holds the transfer function at
+    ``lo + i * (hi - lo) / (size - 1)`` of its domain; between entries the
+    renderer interpolates linearly, and outside the domain it clamps.
+
+    Attributes
+    ----------
+    color_table : ndarray, shape (size, 3), float32
+    color_domain : tuple of float
+        ``(lo, hi)`` of ``color_table``.
+    opacity_table : ndarray, shape (size,), float32
+    opacity_domain : tuple of float
+    """
+
+    color_table: np.ndarray
+    color_domain: tuple
+    opacity_table: np.ndarray
+    opacity_domain: tuple
+
+
+class TransferFunction:
+    """Colour and opacity as piecewise-linear functions of the data value.
+
+    Parameters
+    ----------
+    colormap : str, cmap.Colormap or array_like, default "viridis"
+        A name known to the ``cmap`` package ("viridis", "coolwarm", "gray",
+        ...), a ``cmap.Colormap``, or an (n, 3)/(n, 4) array of RGB(A) in
+        [0, 1] spaced evenly.  It is placed over ``range``.  Its alpha is
+        ignored: opacity comes from ``opacity``.  Ignored when ``colors`` is given.
+    colors : list of (value, (r, g, b)), optional
+        Colour control points in data units, linear in RGB between points.
+    opacity : list of (value, alpha), optional
+        Opacity control points in data units.  Default: the ramp
+        ``[(lo, 0.0), (hi, 1.0)]`` over ``opacity_range``.
+    range : (vmin, vmax), optional
+        Where the colormap lies.  None: the field's global range, which the
+        renderer passes to :meth:`tables`.  Does not rescale ``colors``.  A
+        degenerate range ``(c, c)`` maps every value to the colormap's middle
+        (and to opacity 0.5 for the default ramp).
+    opacity_range : (vmin, vmax), optional
+        Where the default ramp lies; None: the field's global range.  Does not
+        rescale ``opacity``.
+    unit_distance : float, optional
+        VTK's scalar opacity unit distance in world units: a sample of opacity
+        ``a`` over a segment of length ``L`` contributes
+        ``1 - (1 - a) ** (L / unit_distance)``.
+        None: :func:`default_unit_distance` of the data's bounds.
+
+    Raises
+    ------
+    InvalidTransferFunctionError
+        Unsorted, out-of-[0, 1], NaN or malformed control points, an empty
+        list, an unknown colormap, a bad range or ``unit_distance <= 0``.
+
+    Examples
+    --------
+    >>> tf = TransferFunction(colors=[(0.0, (0, 0, 1)), (1.0, (1, 0, 0))],
+    ...                       opacity=[(0.0, 0.0), (1.0, 0.5)])
+    >>> rgb, alpha = tf.evaluate([-1.0, 0.5, 2.0])
+    >>> rgb.tolist()
+    [[0.0, 0.0, 1.0], [0.5, 0.0, 0.5], [1.0, 0.0, 0.0]]
+    >>> alpha.tolist()
+    [0.0, 0.25, 0.5]
+    >>> TransferFunction().opacity([0.0, 5.0, 10.0], opacity_range=(0, 10)).tolist()
+    [0.0, 0.5, 1.0]
+    """
+
+    PRESETS = tuple(_PRESETS)
+    __slots__ = ("_colormap", "_cmap_pos", "_cmap_rgb", "_colors", "_opacity",
+                 "_range", "_opacity_range", "_unit_distance")
+
+    def __init__(self, *, colormap="viridis", colors=None, opacity=None, range=None,
+                 opacity_range=None, unit_distance=None):
+        # The colormap is validated even when colors override it, so typos never hide.
+        self._cmap_pos, self._cmap_rgb, self._colormap = _resolve_colormap(colormap)
+        self._colors = None if colors is None else _parse_points(colors, "colors", rgb=True)
+        self._opacity = None if opacity is None else _parse_points(opacity, "opacity", rgb=False)
+        err = InvalidTransferFunctionError
+        self._range = None if range is None else _parse_range(range, "range", err)
+        self._opacity_range = (None if opacity_range is None
+                               else _parse_range(opacity_range, "opacity_range", err))
+        if unit_distance is not None:
+            u = _real(unit_distance)
+            if u is None or not (math.isfinite(u) and u > 0):
+                raise err(f"unit_distance = {_fmt(unit_distance)}: must be a finite number > 0")
+            unit_distance = u
+        self._unit_distance = unit_distance
+
+    @classmethod
+    def preset(cls, name, **kw):
+        """A named transfer function; keyword arguments override the preset's.
+
+        Presets (:attr:`PRESETS`): "default" (viridis with the default ramp),
+        "thermal" (inferno), "grayscale" (gray).
+
+        Examples
+        --------
+        >>> TransferFunction.preset("thermal", unit_distance=0.1)
+        TransferFunction(colormap='inferno', unit_distance=0.1)
+        """
+        if name not in _PRESETS:
+            raise InvalidTransferFunctionError(
+                f"preset = {name!r}: unknown preset; "
+                f"choose one of {', '.join(map(repr, _PRESETS))}")
+        return cls(**{**_PRESETS[name], **kw})
+
+    # Read-only views of the constructor arguments (``opacity`` is the evaluating method).
+    colormap = property(lambda self: self._colormap, doc="Colormap name (a list for an array).")
+    colors = property(lambda self: self._points_list(self._colors), doc="Colour points or None.")
+    opacity_points = property(lambda self: self._points_list(self._opacity), doc="Opacity points.")
+    range = property(lambda self: self._range, doc="Colormap ``(vmin, vmax)`` or None.")
+    opacity_range = property(lambda self: self._opacity_range, doc="Ramp ``(vmin, vmax)`` or None.")
+    unit_distance = property(lambda self: self._unit_distance, doc="Unit distance or None.")
+
+    @staticmethod
+    def _points_list(points):
+        if points is None:
+            return None
+        xs, ys = points
+        return tuple((float(x), tuple(map(float, y)) if ys.ndim == 2 else float(y))
+                     for x, y in zip(xs, ys))
+
+    @staticmethod
+    def _placement(own, given, name):
+        if own is not None:
+            return own
+        if given is None:
+            raise InvalidParameterError(
+                f"{name} = None: the transfer function has no range of its own, "
+                "so pass the field's global (min, max)")
+        return _parse_range(given, name, InvalidParameterError)
+
+    def _color_points(self, color_range):
+        if self._colors is not None:
+            return self._colors
+        lo, hi = self._placement(self._range, color_range, "color_range")
+        if lo == hi:
+            return np.array([lo]), _interp([0.5], self._cmap_pos, self._cmap_rgb)
+        return lo + self._cmap_pos * (hi - lo), self._cmap_rgb
+
+    def _opacity_points(self, opacity_range):
+        if self._opacity is not None:
+            return self._opacity
+        lo, hi = self._placement(self._opacity_range, opacity_range, "opacity_range")
+        if lo == hi:
+            return np.array([lo]), np.array([0.5])
+        return np.array([lo, hi]), np.array([0.0, 1.0])
+
+    def color(self, values, color_range=None):
+        """Exact RGB at ``values``: shape ``values.shape + (3,)``, float64.
+
+        ``color_range`` is the field's global (min, max); it is needed only
+        when the function has neither ``colors`` nor its own ``range``.
+        """
+        values = np.asarray(values, dtype=np.float64)
+        rgb = _interp(values, *self._color_points(color_range))
+        rgb[np.isnan(values)] = 0.0
+        return rgb
+
+    def opacity(self, values, opacity_range=None):
+        """Exact opacity at ``values``: shape ``values.shape``, float64, in [0, 1]."""
+        values = np.asarray(values, dtype=np.float64)
+        alpha = _interp(values, *self._opacity_points(opacity_range))
+        return np.where(np.isnan(values), 0.0, alpha)
+
+    def evaluate(self, values, color_range=None, opacity_range=None):
+        """Exact ``(rgb, alpha)`` at ``values``; see :meth:`color` and :meth:`opacity`."""
+        return self.color(values, color_range), self.opacity(values, opacity_range)
+
+    def tables(self, color_range=None, opacity_range=None, *, size=4096):
+        """Sample the function into look-up tables for the renderer.
+
+        Parameters
+        ----------
+        color_range, opacity_range : (min, max), optional
+            The field's global range; used where the function has neither
+            control points nor a range of its own.
+        size : int, default 4096
+            Entries per table, at least 2.
+
+        Returns
+        -------
+        TransferTables
+            Each domain is the span of the explicit control points if given,
+            else the range (the function's own, else the argument).  A
+            degenerate domain ``(c, c)`` is widened to ``(c - 0.5, c + 0.5)``;
+            the table is then constant unless the control points hold a step at c.
+
+        Examples
+        --------
+        >>> t = TransferFunction().tables((0.0, 2.0), (0.0, 1.0), size=3)
+        >>> t.opacity_domain, t.opacity_table.tolist()
+        ((0.0, 1.0), [0.0, 0.5, 1.0])
+        >>> t.color_table.shape, t.color_table.dtype
+        ((3, 3), dtype('float32'))
+        """
+        if not isinstance(size, numbers.Integral) or isinstance(size, bool) or size < 2:
+            raise InvalidParameterError(f"size = {_fmt(size)}: must be an integer >= 2")
+        n = int(size)
+        cx, crgb = self._color_points(color_range)
+        ox, oa = self._opacity_points(opacity_range)
+        cdom = ((float(cx[0]), float(cx[-1])) if self._colors is not None
+                else self._placement(self._range, color_range, "color_range"))
+        odom = ((float(ox[0]), float(ox[-1])) if self._opacity is not None
+                else self._placement(self._opacity_range, opacity_range, "opacity_range"))
+        cdom, odom = _widen(*cdom), _widen(*odom)
+        ctab = _interp(np.linspace(*cdom, n), cx, crgb).astype(np.float32)
+        otab = _interp(np.linspace(*odom, n), ox, oa).astype(np.float32)
+        ctab.flags.writeable = otab.flags.writeable = False
+        return TransferTables(ctab, cdom, otab, odom)
+
+    def to_dict(self):
+        """A JSON-friendly description; ``TransferFunction(**d)`` rebuilds the function.
+
+        A ``cmap.Colormap`` is stored by its name, so only catalog colormaps round-trip.
+
+        Examples
+        --------
+        >>> TransferFunction(opacity=[(0, 0), (1, 0.2)]).to_dict()["opacity"]
+        [[0.0, 0.0], [1.0, 0.2]]
+        """
+        def listed(points):
+            pts = self._points_list(points)
+            if pts is None:
+                return None
+            return [[x, list(y) if isinstance(y, tuple) else y] for x, y in pts]
+        return {
+            "colormap": self._colormap,
+            "colors": listed(self._colors),
+            "opacity": listed(self._opacity),
+            "range": None if self._range is None else list(self._range),
+            "opacity_range": None if self._opacity_range is None else list(self._opacity_range),
+            "unit_distance": self._unit_distance,
+        }
+
+    def __repr__(self):
+        def short(key, v):
+            if key in ("colors", "opacity") and len(v) > 4:
+                return f"<{len(v)} points from {v[0][0]!r} to {v[-1][0]!r}>"
+            return repr(v) if key == "unit_distance" else _fmt(v)
+        d = self.to_dict()
+        cm = d.pop("colormap")
+        parts = [f"colormap={cm!r}" if isinstance(cm, str) else f"colormap=<{len(cm)} colours>"]
+        parts += [f"{k}={short(k, v)}" for k, v in d.items() if v is not None]
+        return f"TransferFunction({', '.join(parts)})"
