@@ -33,10 +33,16 @@ def _threads(n):
 
 
 class _Stopwatch(dict):
-    """Seconds per named stage."""
+    """Seconds per named stage; tells `progress` (if any) when a stage starts."""
+
+    def __init__(self, progress=None):
+        super().__init__()
+        self._progress = progress
 
     @contextlib.contextmanager
     def stage(self, name):
+        if self._progress is not None:
+            self._progress(name)
         start = time.perf_counter()
         try:
             yield
@@ -67,7 +73,7 @@ def _check_background(background, background_image, background_depth, width, hei
 def render(data, field=None, *, camera=None, transfer_function=None, width=1024, height=1024, samples=1000,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
            background_depth=None, large_element_samples=100, small_elements="nearest", early_termination=0.995,
-           threads=None):
+           threads=None, progress=None):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
     Parameters
@@ -108,6 +114,8 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         A ray stops once its opacity reaches this (default 0.995).
     threads : int, optional
         OpenMP threads (default: OMP_NUM_THREADS or all cores).
+    progress : callable, optional
+        Called with the name of each stage as it starts (e.g. for a spinner).
 
     Returns
     -------
@@ -141,7 +149,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     background, background_image, background_depth = _check_background(
         background, background_image, background_depth, width, height)
 
-    seconds = _Stopwatch()
+    seconds = _Stopwatch(progress)
     with seconds.stage("scene"):
         color = data.field(field)
         opacity = color if opacity_field is None or opacity_field == color.name else data.field(opacity_field)

@@ -1,0 +1,142 @@
+"""The ``hybridvr`` command: ``hybridvr demo`` and ``hybridvr render FILE.npz``."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import sys
+
+from . import errors
+
+EXIT_ERROR = 2
+
+
+def _size(text):
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1024x768") from None
+    return w, h
+
+
+def _add_view_options(p):
+    p.add_argument("-o", "--output", default=None, help="output PNG (or .npy for the float rgba array)")
+    p.add_argument("--size", type=_size, default=(1024, 1024), metavar="WxH", help="image size (default 1024x1024)")
+    p.add_argument("--samples", type=int, default=1000, help="samples per ray (default 1000)")
+    p.add_argument("--camera", default="outside",
+                   help="outside (fit the data), inside (at the centre looking along +x), or a camera .json file")
+    p.add_argument("--azimuth", type=float, default=0.0, help="rotate the camera about view up (degrees)")
+    p.add_argument("--elevation", type=float, default=0.0, help="rotate the camera up (degrees)")
+    p.add_argument("--zoom", type=float, default=1.0, help="zoom factor (> 1 magnifies)")
+    p.add_argument("--colormap", default=None, help="colormap name (e.g. viridis, inferno, coolwarm)")
+    p.add_argument("--small-elements", choices=("nearest", "drop"), default="nearest",
+                   help="sub-sample elements: write their nearest sample, or drop them")
+    p.add_argument("--large-element-samples", type=int, default=100,
+                   help="screen-box samples above which an element is deferred to stage 3 (default 100)")
+    p.add_argument("--threads", type=int, default=None, help="OpenMP threads (default: all cores)")
+    p.add_argument("--transparent", action="store_true", help="write an RGBA PNG without background")
+    p.add_argument("--stats", action="store_true", help="print the work counters as JSON")
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="hybridvr", description="Hybrid sample-based volume renderer.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="render the built-in synthetic data set",
+                          description="Render a built-in deterministic perturbed tet mesh (about 200 K tets).")
+    demo.add_argument("--tets", type=int, default=200_000, help="approximate number of tets (default 200000)")
+    _add_view_options(demo)
+    demo.set_defaults(output="demo.png")
+    render = sub.add_parser("render", help="render an .npz mesh file",
+                            description="Render a mesh stored in hybridvr's .npz layout (see hybridvr.npz).")
+    render.add_argument("file", help="input .npz file")
+    render.add_argument("--field", default=None, help="colour field (name, name:magnitude, name:x)")
+    render.add_argument("--opacity-field", default=None, help="field that drives opacity (default: --field)")
+    _add_view_options(render)
+    return parser
+
+
+def _camera(args, bounds):
+    from .camera import Camera
+
+    if args.camera == "outside":
+        camera = Camera.fit(bounds)
+    elif args.camera == "inside":
+        camera = Camera.inside(bounds)
+    else:
+        try:
+            with open(args.camera) as f:
+                camera = Camera.from_dict(json.load(f))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise errors.ReadError(f"--camera {args.camera}: not 'outside', 'inside' or a readable camera JSON ({exc})") from None
+    if args.azimuth:
+        camera.azimuth(args.azimuth)
+    if args.elevation:
+        camera.elevation(args.elevation)
+    if args.zoom != 1.0:
+        camera.zoom(args.zoom)
+    return camera
+
+
+@contextlib.contextmanager
+def _progress(message):
+    """A spinner on a terminal (renders take seconds); silent otherwise."""
+    if not sys.stderr.isatty():
+        yield lambda stage: None
+        return
+    from rich.console import Console
+
+    with Console(stderr=True).status(message) as status:
+        yield lambda stage: status.update(f"{message}: {stage}")
+
+
+def _run(args):
+    from .mesh import UnstructuredMesh
+    from .render import render
+    from .result import check_output_path
+    from .transfer import TransferFunction
+
+    if args.command == "demo":
+        from .demo import demo_tets
+
+        data = demo_tets(target_tets=args.tets)
+        mesh = UnstructuredMesh(data["points"], {"tetra": data["tetra"]}, point_data=data["point_data"],
+                                cell_data=data["cell_data"])
+        field, opacity_field = "density", None
+        tf = TransferFunction(colormap=args.colormap or "inferno", opacity=[(0.0, 0.0), (0.25, 0.05), (1.0, 0.9)])
+    else:
+        from .npz import load_npz
+
+        mesh = load_npz(args.file)
+        field, opacity_field = args.field, args.opacity_field
+        tf = TransferFunction(colormap=args.colormap or "viridis")
+    output = args.output or "render.png"
+    check_output_path(output)
+    width, height = args.size
+    with _progress(f"rendering {width}x{height}x{args.samples}") as progress:
+        result = render(mesh, field, opacity_field=opacity_field, camera=_camera(args, mesh.bounds),
+                        transfer_function=tf, width=width, height=height, samples=args.samples,
+                        small_elements=args.small_elements, large_element_samples=args.large_element_samples,
+                        threads=args.threads, progress=progress)
+    result.save(output, transparent=args.transparent)
+    if args.stats:
+        print(json.dumps(result.stats, indent=2))
+    print(f"wrote {output} ({width}x{height}, {sum(result.stats['seconds'].values()):.2f} s)", file=sys.stderr)
+
+
+def main(argv=None):
+    """Entry point of the ``hybridvr`` command; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        _run(args)
+    except errors.HybridVRError as exc:
+        print(f"hybridvr: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+    except KeyboardInterrupt:
+        print("hybridvr: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
