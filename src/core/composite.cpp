@@ -3,11 +3,48 @@
 #include <omp.h>
 
 #include <cmath>
+#include <limits>
 
 namespace hybridvr {
 namespace {
 
 constexpr int kTilePixels = kTileSize * kTileSize;
+
+/// exp(x) - 1 for x <= 0 to about 1e-7 relative: a Taylor polynomial near 0 (no
+/// cancellation for the faint samples that dominate), else 2^n e^r with |r| <= ln2 / 2.
+inline double expm1_nonpositive(double x) {
+  if (x > -0.34657359027997264) {
+    return x * (1 + x * (1.0 / 2 + x * (1.0 / 6 + x * (1.0 / 24 + x * (1.0 / 120 + x * (1.0 / 720 + x * (1.0 / 5040 + x / 40320)))))));
+  }
+  if (x < -700.0) return -1.0;
+  const double n = std::floor(x * 1.4426950408889634 + 0.5);
+  const double r = x - n * 0.6931471805599453;
+  const double er = 1 + r * (1 + r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (1.0 / 120 + r * (1.0 / 720 + r / 5040))))));
+  return std::ldexp(er, int(n)) - 1.0;
+}
+
+/// Optical depth per unit distance, -ln(1 - a), at each opacity table entry (inf where
+/// a = 1): interpolating it instead of a lets one exp give the corrected opacity.
+std::vector<double> optical_depth_table(const Table1D& opacity) {
+  std::vector<double> tau(opacity.size);
+  for (int i = 0; i < opacity.size; ++i) {
+    const double a = opacity.entries[i * opacity.stride];
+    tau[i] = a >= 1.0 ? std::numeric_limits<double>::infinity() : -std::log1p(-std::max(0.0, a));
+  }
+  return tau;
+}
+
+/// Opacity of a sample over its ray segment, 1 - (1 - a)^exponent, a from the table at v.
+inline double corrected_opacity(const Table1D& opacity, const std::vector<double>& tau, double v, double exponent) {
+  int i;
+  double f;
+  opacity.locate(v, i, f);
+  const int j = opacity.size > 1 ? i + 1 : i;
+  const double ta = tau[i], tb = tau[j];
+  if (std::isfinite(ta) && std::isfinite(tb)) return -expm1_nonpositive(-exponent * (ta + (tb - ta) * f));
+  const double a = opacity.lookup(v);  // next to a fully opaque entry: the exact formula
+  return a >= 1.0 ? 1.0 : -std::expm1(exponent * std::log1p(-a));
+}
 
 /// Per-pixel state of one tile's rays.
 struct TileRays {
@@ -35,7 +72,7 @@ void prepare_rays(const Frame& frame, const CompositeOptions& o, int tx0, int ty
       if (o.background_depth) {
         const double depth = o.background_depth[int64_t(h) * frame.width + w];
         // Sample s lies at distance z_s / cos(theta) along the ray; keep those in front.
-        if (std::isfinite(depth) || std::isnan(depth)) {
+        if (depth != std::numeric_limits<double>::infinity()) {
           last = 0;
           while (last < frame.samples && frame.slice_z(last) / cos_theta < depth) ++last;
         }
@@ -44,8 +81,8 @@ void prepare_rays(const Frame& frame, const CompositeOptions& o, int tx0, int ty
     }
 }
 
-void composite_tile(const SampleStore& store, const Frame& frame, const CompositeOptions& o, int tile,
-                    float* rgba, CompositeStats& stats) {
+void composite_tile(const SampleStore& store, const Frame& frame, const CompositeOptions& o,
+                    const std::vector<double>& tau, int tile, float* rgba, CompositeStats& stats) {
   const int tx0 = (tile % store.tiles_x()) * kTileSize, ty0 = (tile / store.tiles_x()) * kTileSize;
   TileRays rays;
   int active;
@@ -72,9 +109,8 @@ void composite_tile(const SampleStore& store, const Frame& frame, const Composit
           continue;
         }
         ++stats.samples_composited;
-        const float a = o.opacity.lookup(ov);
-        if (!(a > 0.0f)) continue;
-        const float corrected = a >= 1.0f ? 1.0f : float(-std::expm1(rays.exponent[p] * std::log1p(-double(a))));
+        const float corrected = float(corrected_opacity(o.opacity, tau, ov, rays.exponent[p]));
+        if (!(corrected > 0.0f)) continue;
         const float weight = (1.0f - rays.alpha[p]) * corrected;
         float rgb[3];
         o.color.lookup3(cv, rgb);
@@ -109,11 +145,12 @@ void composite(const SampleStore& store, const Frame& frame, const CompositeOpti
     tiles = &all;
   }
   const int64_t n = int64_t(tiles->size());
+  const std::vector<double> tau = optical_depth_table(options.opacity);
   int64_t composited = 0, nans = 0, terminated = 0;
 #pragma omp parallel for schedule(dynamic, 4) reduction(+ : composited, nans, terminated)
   for (int64_t i = 0; i < n; ++i) {
     CompositeStats local;
-    composite_tile(store, frame, options, (*tiles)[i], rgba, local);
+    composite_tile(store, frame, options, tau, (*tiles)[i], rgba, local);
     composited += local.samples_composited, nans += local.samples_nan, terminated += local.rays_terminated_early;
   }
   stats.samples_composited += composited;

@@ -17,7 +17,7 @@ struct CompositeOptions {
   double early_termination = 0.995;
   /// Optional (height, width) distances along each ray to opaque geometry (inf: none);
   /// samples at or beyond it are dropped.
-  const float* background_depth = nullptr;
+  const double* background_depth = nullptr;
 };
 
 struct CompositeStats {

@@ -37,12 +37,18 @@ struct Table1D {
   int size = 0;
   int stride = 1;  // floats per entry (3 for colour)
   double lo = 0.0, hi = 1.0;
+  double scale = 1.0;  // (size - 1) / (hi - lo)
+
+  Table1D() = default;
+  Table1D(const float* table, int entries_count, int floats_per_entry, double domain_lo, double domain_hi)
+      : entries(table), size(entries_count), stride(floats_per_entry), lo(domain_lo), hi(domain_hi),
+        scale(domain_hi > domain_lo ? (entries_count - 1) / (domain_hi - domain_lo) : 0.0) {}
 
   /// Fractional table position of value v, clamped to [0, size - 1].
   double position(double v) const {
     if (!(v > lo)) return 0.0;  // also catches v < lo
     if (v >= hi) return size - 1;
-    return (v - lo) / (hi - lo) * (size - 1);
+    return (v - lo) * scale;
   }
   /// Table entry index i and fraction f with value ~ entry[i] + f * (entry[i+1] - entry[i]).
   void locate(double v, int& i, double& f) const {

@@ -127,6 +127,37 @@ struct Interpolator {
     }
   }
 
+  /// Row-wise evaluation along a span of slice z, row py: at(x) then gives the values at
+  /// camera point ((x - cx) * inv_kx, py, z). For tets the values are an affine function
+  /// of x, computed from x directly (never accumulated), so they do not depend on where
+  /// a span was clipped.
+  void begin_row(double py, double z, double inv_kx, double cx) {
+    row_py = py, row_z = z, row_inv_kx = inv_kx, row_cx = cx;
+    if constexpr (Shape::num_nodes == 4) {
+      for (int c = 0; c < el.channels; ++c) {
+        if (!el.per_node[c]) {
+          row_base[c] = el.constant[c], row_slope[c] = 0.0;
+          continue;
+        }
+        const double* g = gradient[c];
+        row_slope[c] = g[0] * inv_kx;
+        row_base[c] = el.nodal[c][0] + g[1] * (py - el.cam[0][1]) + g[2] * (z - el.cam[0][2]) -
+                      g[0] * (cx * inv_kx + el.cam[0][0]);
+      }
+    }
+  }
+  void at(int x, float* out) {
+    if constexpr (Shape::num_nodes == 4) {
+      for (int c = 0; c < el.channels; ++c)
+        out[c] = to_stored(clamp_to(row_base[c] + row_slope[c] * x, el.lo[c], el.hi[c]));
+    } else {
+      const double p[3] = {(x - row_cx) * row_inv_kx, row_py, row_z};
+      evaluate(p, out);
+    }
+  }
+  double row_py = 0, row_z = 0, row_inv_kx = 0, row_cx = 0;
+  double row_base[kMaxChannels], row_slope[kMaxChannels];
+
   const double (&nodes() const)[Shape::num_nodes][3] {
     return reinterpret_cast<const double(&)[Shape::num_nodes][3]>(el.cam);
   }
@@ -138,16 +169,15 @@ inline void slice_range(const Frame& frame, double zmin, double zmax, int d0, in
   hi = std::min(d1, int(std::floor(frame.depth_of(zmax))) + 1);
 }
 
-/// The per-element kernel: writes the samples element e owns inside `rect` (a part of
-/// tile `tile`). Returns the number of samples newly filled.
+/// The per-element kernel: writes the samples element e owns inside `rect` (a region a
+/// single thread owns). Returns the number of samples newly filled.
 template <class Shape>
 int64_t rasterize_element(const MeshView& mesh, const Frame& frame, int64_t e, const Footprint& fp,
-                          const PixelRect& rect, int tile, SampleStore& store, int64_t& overlaps) {
+                          const PixelRect& rect, SampleStore& store, int64_t& overlaps) {
   const LoadedElement<Shape> el(mesh, e);
   SubTet subtets[kMaxSubTets];
   const int num_subtets = build_subtets<Shape>(el.world, subtets);
   Interpolator<Shape> interp(el);
-  const int tile_x0 = (tile % store.tiles_x()) * kTileSize, tile_y0 = (tile / store.tiles_x()) * kTileSize;
   int64_t written = 0;
   for (int t = 0; t < num_subtets; ++t) {
     double v[4][3];
@@ -164,18 +194,25 @@ int64_t rasterize_element(const MeshView& mesh, const Frame& frame, int64_t e, c
       const int n = slice_tet(v, z, poly);
       if (n == 0) continue;
       const double kx = frame.x_scale(z), ky = frame.y_scale(z);
+      const double inv_kx = 1.0 / kx, inv_ky = 1.0 / ky;
       const double cx = frame.x_offset(), cy = frame.y_offset();
       for (int i = 0; i < n; ++i) poly[i][0] = poly[i][0] * kx + cx, poly[i][1] = poly[i][1] * ky + cy;
-      float* brick = nullptr;
-      const int offset_d = (s % kChunkDepth) * kTileSize * kTileSize;
-      scan_polygon(poly, n, rect, [&](int x, int y) {
-        const double p[3] = {(x - cx) / kx, (y - cy) / ky, z};
-        float values[kMaxChannels];
-        interp.evaluate(p, values);
-        if (!brick) brick = store.touch_brick(tile, s / kChunkDepth);
-        const int offset = offset_d + (y - tile_y0) * kTileSize + (x - tile_x0);
-        if (store_sample(brick, offset, el.channels, values)) ++written;
-        else ++overlaps;
+      const int chunk = s / kChunkDepth;
+      const int depth_offset = (s % kChunkDepth) * kTileSize * kTileSize;
+      scan_polygon_spans(poly, n, rect, [&](int y, int first, int last) {
+        interp.begin_row((y - cy) * inv_ky, z, inv_kx, cx);
+        const int row_offset = depth_offset + (y % kTileSize) * kTileSize;
+        // A span may cross brick columns; each brick is touched once per span piece.
+        for (int x = first; x <= last;) {
+          const int piece_end = std::min(last, (x / kTileSize) * kTileSize + kTileSize - 1);
+          float* brick = store.touch_brick(store.tile_of(x, y), chunk);
+          for (; x <= piece_end; ++x) {
+            float values[kMaxChannels];
+            interp.at(x, values);
+            if (store_sample(brick, row_offset + x % kTileSize, el.channels, values)) ++written;
+            else ++overlaps;
+          }
+        }
       });
     }
   }
@@ -264,39 +301,47 @@ bool nearest_candidate(const MeshView& mesh, const Frame& frame, int64_t e, cons
 }
 
 /// The scheduling shared by both stages: bins `elements` (with footprints `fps`) to the
-/// tiles they overlap (only tiles with tile_mask != 0 when a mask is given) and samples
-/// tile by tile in parallel. wrote[i] is set when elements[i] filled a sample.
+/// regions they overlap and samples region by region in parallel, one thread per
+/// region. Without a mask a region is a block of kBinTiles x kBinTiles tiles (fewer
+/// elements straddle a border and get sliced twice); with a mask, only tiles whose mask
+/// entry is set are sampled, one tile per region. wrote[i] is set when elements[i]
+/// filled a sample.
+constexpr int kBinTiles = 8;
+
 void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
                      const std::vector<Footprint>& fps, const std::vector<char>* tile_mask,
                      SampleStore& store, std::vector<uint8_t>* wrote, RasterStats& stats) {
-  const int num_tiles = store.num_tiles(), tiles_x = store.tiles_x();
-  std::vector<int64_t> start(num_tiles + 1, 0);
-  auto for_each_tile = [&](const Footprint& fp, auto&& f) {
+  const int bin = tile_mask ? 1 : kBinTiles;
+  const int region_px = bin * kTileSize;
+  const int regions_x = (store.tiles_x() + bin - 1) / bin, regions_y = (store.tiles_y() + bin - 1) / bin;
+  const int num_regions = regions_x * regions_y;
+  std::vector<int64_t> start(num_regions + 1, 0);
+  auto for_each_region = [&](const Footprint& fp, auto&& f) {
     if (fp.lattice_points == 0) return;
-    for (int ty = fp.y0 / kTileSize; ty <= fp.y1 / kTileSize; ++ty)
-      for (int tx = fp.x0 / kTileSize; tx <= fp.x1 / kTileSize; ++tx) {
-        const int tile = ty * tiles_x + tx;
-        if (!tile_mask || (*tile_mask)[tile]) f(tile);
+    for (int ry = fp.y0 / region_px; ry <= fp.y1 / region_px; ++ry)
+      for (int rx = fp.x0 / region_px; rx <= fp.x1 / region_px; ++rx) {
+        const int region = ry * regions_x + rx;
+        if (!tile_mask || (*tile_mask)[region]) f(region);
       }
   };
-  for (size_t i = 0; i < elements.size(); ++i) for_each_tile(fps[i], [&](int tile) { ++start[tile + 1]; });
-  for (int t = 0; t < num_tiles; ++t) start[t + 1] += start[t];
-  std::vector<int64_t> binned(start[num_tiles]);
+  for (size_t i = 0; i < elements.size(); ++i) for_each_region(fps[i], [&](int r) { ++start[r + 1]; });
+  for (int r = 0; r < num_regions; ++r) start[r + 1] += start[r];
+  std::vector<int64_t> binned(start[num_regions]);
   std::vector<int64_t> fill(start.begin(), start.end() - 1);
-  for (size_t i = 0; i < elements.size(); ++i) for_each_tile(fps[i], [&](int tile) { binned[fill[tile]++] = int64_t(i); });
+  for (size_t i = 0; i < elements.size(); ++i) for_each_region(fps[i], [&](int r) { binned[fill[r]++] = int64_t(i); });
 
   int64_t written = 0, overlaps = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps)
-  for (int tile = 0; tile < num_tiles; ++tile) {
-    const int tx0 = (tile % tiles_x) * kTileSize, ty0 = (tile / tiles_x) * kTileSize;
-    for (int64_t k = start[tile]; k < start[tile + 1]; ++k) {
+  for (int region = 0; region < num_regions; ++region) {
+    const int rx0 = (region % regions_x) * region_px, ry0 = (region / regions_x) * region_px;
+    for (int64_t k = start[region]; k < start[region + 1]; ++k) {
       const int64_t i = binned[k];
       const Footprint& fp = fps[i];
-      const PixelRect rect{std::max(fp.x0, tx0), std::min(fp.x1, tx0 + kTileSize - 1), std::max(fp.y0, ty0),
-                           std::min(fp.y1, ty0 + kTileSize - 1)};
+      const PixelRect rect{std::max(fp.x0, rx0), std::min(fp.x1, rx0 + region_px - 1), std::max(fp.y0, ry0),
+                           std::min(fp.y1, ry0 + region_px - 1)};
       int64_t n = 0;
       dispatch_cell_type(mesh.cell_types[elements[i]], [&](auto shape) {
-        n = rasterize_element<decltype(shape)>(mesh, frame, elements[i], fp, rect, tile, store, overlaps);
+        n = rasterize_element<decltype(shape)>(mesh, frame, elements[i], fp, rect, store, overlaps);
       });
       written += n;
       if (n && wrote) __atomic_store_n(&(*wrote)[i], uint8_t(1), __ATOMIC_RELAXED);
@@ -344,29 +389,40 @@ std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame, 
   sample_by_tiles(mesh, frame, small, small_fps, nullptr, store, &wrote, stats);
 
   if (options.nearest) {
-    for (size_t i = 0; i < small.size(); ++i) {
-      if (wrote[i]) continue;
-      Candidate c;
-      bool ok = false;
-      dispatch_cell_type(mesh.cell_types[small[i]], [&](auto shape) {
-        ok = nearest_candidate<decltype(shape)>(mesh, frame, small[i], options, c);
-      });
-      if (ok) store.candidates().push_back(c), ++stats.nearest_candidates;
-    }
+    std::vector<int64_t> silent;
+    for (size_t i = 0; i < small.size(); ++i)
+      if (!wrote[i]) silent.push_back(small[i]);
+    add_nearest_candidates(mesh, frame, silent, options, store, stats);
   }
   return deferred;
 }
 
-void rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
-                      const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats) {
+void add_nearest_candidates(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
+                            const RasterOptions& options, SampleStore& store, RasterStats& stats) {
+  for (int64_t e : elements) {
+    Candidate c;
+    bool ok = false;
+    dispatch_cell_type(mesh.cell_types[e], [&](auto shape) {
+      ok = nearest_candidate<decltype(shape)>(mesh, frame, e, options, c);
+    });
+    if (ok) store.candidates().push_back(c), ++stats.nearest_candidates;
+  }
+}
+
+std::vector<uint8_t> rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
+                                      const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats) {
   std::vector<Footprint> fps(elements.size());
 #pragma omp parallel for schedule(static, 256)
   for (int64_t i = 0; i < int64_t(elements.size()); ++i)
     fps[i] = element_footprint(mesh, frame, elements[i], std::numeric_limits<int64_t>::max());
   std::vector<char> mask(store.num_tiles(), 0);
+  int64_t owned = 0;
   for (int32_t t : own_tiles)
-    if (t >= 0 && t < store.num_tiles()) mask[t] = 1;
-  sample_by_tiles(mesh, frame, elements, fps, &mask, store, nullptr, stats);
+    if (t >= 0 && t < store.num_tiles() && !mask[t]) mask[t] = 1, ++owned;
+  const bool all_tiles = owned == store.num_tiles();
+  std::vector<uint8_t> wrote(elements.size(), 0);
+  sample_by_tiles(mesh, frame, elements, fps, all_tiles ? nullptr : &mask, store, &wrote, stats);
+  return wrote;
 }
 
 std::vector<int32_t> rasterize_screen_tet(const double (&v)[4][3]) {

@@ -52,8 +52,14 @@ std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame,
                                       RasterStats& stats);
 
 /// Stage 3: samples `elements` of `mesh` over the tiles listed in `own_tiles` only.
-void rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
-                      const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats);
+/// Returns, per element, 1 if it filled a sample here (deferred elements that fill none
+/// anywhere get a nearest-rule candidate: see add_nearest_candidates).
+std::vector<uint8_t> rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
+                                      const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats);
+
+/// Adds the nearest-rule candidates of `elements` (which contain no sample) to the store.
+void add_nearest_candidates(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
+                            const RasterOptions& options, SampleStore& store, RasterStats& stats);
 
 /// Footprint of one element (exposed for tests and for the image partition).
 Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e,

@@ -16,6 +16,17 @@ struct PixelRect {
   bool empty() const { return x0 > x1 || y0 > y1; }
 };
 
+/// floor and ceil for values well inside the int range (the callers clamp first):
+/// truncation plus a correction, cheaper than libm's without SSE4.1.
+inline int floor_to_int(double x) {
+  const int i = int(x);
+  return i - (double(i) > x);
+}
+inline int ceil_to_int(double x) {
+  const int i = int(x);
+  return i + (double(i) < x);
+}
+
 inline bool lex_less3(const double* a, const double* b) {
   if (a[0] != b[0]) return a[0] < b[0];
   if (a[1] != b[1]) return a[1] < b[1];
@@ -74,10 +85,13 @@ inline bool lex_less2(const double* a, const double* b) {
 
 }  // namespace detail
 
-/// Calls visit(x, y) for every integer point (x, y) in `rect` that the convex polygon
-/// `poly` (n vertices, screen coordinates, either orientation) owns under the top-left rule.
-template <class Visit>
-inline void scan_polygon(const double (*poly)[2], int n, const PixelRect& rect, Visit&& visit) {
+/// Calls visit_span(y, x_first, x_last) for every row of integer points in `rect` that
+/// the convex polygon `poly` (n <= 4 vertices, screen coordinates, either orientation)
+/// owns under the top-left rule. Each edge's test is monotone in x even in floating
+/// point, so a row's points form one run: the run's ends are estimated analytically and
+/// then settled with the exact per-point test, giving the same set as testing every point.
+template <class VisitSpan>
+inline void scan_polygon_spans(const double (*poly)[2], int n, const PixelRect& rect, VisitSpan&& visit_span) {
   double area2 = 0.0, min_x = poly[0][0], max_x = min_x, min_y = poly[0][1], max_y = min_y;
   for (int i = 0; i < n; ++i) {
     const double* p = poly[i];
@@ -91,6 +105,7 @@ inline void scan_polygon(const double (*poly)[2], int n, const PixelRect& rect, 
   const int y0 = std::max(rect.y0, int(std::ceil(min_y))), y1 = std::min(rect.y1, int(std::floor(max_y)));
   if (x0 > x1 || y0 > y1) return;
   const double orientation = area2 > 0 ? 1.0 : -1.0;
+  int y0_skip = 0, y1_skip = 0;
   detail::ScanEdge edges[4];
   for (int i = 0; i < n; ++i) {
     const double* p = poly[i];
@@ -108,18 +123,73 @@ inline void scan_polygon(const double (*poly)[2], int n, const PixelRect& rect, 
     // constrains nothing.
     e.owns_zero = (e.dx == 0.0 && e.dy == 0.0) || e.sign * nudge > 0.0;
   }
-  for (int y = y0; y <= y1; ++y) {
-    double row[4];
-    for (int i = 0; i < n; ++i) row[i] = edges[i].dx * (y - edges[i].ay);
-    for (int x = x0; x <= x1; ++x) {
-      bool inside = true;
-      for (int i = 0; i < n && inside; ++i) {
-        const double e = edges[i].sign * (row[i] - edges[i].dy * (x - edges[i].ax));
-        inside = e > 0.0 || (e == 0.0 && edges[i].owns_zero);
+  // Each non-horizontal edge bounds a row from one side at its crossing
+  // ax + (y - ay) dx / dy: e(x) falls with x when sign * dy > 0 (an upper bound).
+  double lower_ax[4], lower_ay[4], lower_slope[4], upper_ax[4], upper_ay[4], upper_slope[4];
+  int num_lower = 0, num_upper = 0;
+  for (int i = 0; i < n; ++i) {
+    const detail::ScanEdge& e = edges[i];
+    if (e.dy == 0.0) {
+      // A horizontal edge is the polygon's top or bottom: it only decides the row it
+      // lies on, by the tie rule.
+      if (e.ay == std::floor(e.ay) && !e.owns_zero && e.dx != 0.0) {
+        if (int(e.ay) == y0) ++y0_skip;
+        if (int(e.ay) == y1) ++y1_skip;
       }
-      if (inside) visit(x, y);
+      continue;
+    }
+    if (e.sign * e.dy > 0.0) {
+      upper_ax[num_upper] = e.ax, upper_ay[num_upper] = e.ay, upper_slope[num_upper++] = e.dx / e.dy;
+    } else {
+      lower_ax[num_lower] = e.ax, lower_ay[num_lower] = e.ay, lower_slope[num_lower++] = e.dx / e.dy;
     }
   }
+  const int first_row = y0 + (y0_skip > 0), last_row = y1 - (y1_skip > 0);
+  // Away from an integer the estimate decides exactly; a bound within kSnap of an
+  // integer is settled by the exact test.
+  constexpr double kSnap = 1e-6;
+  const double lo_limit = x0 - 2.0, hi_limit = x1 + 2.0;
+  for (int y = first_row; y <= last_row; ++y) {
+    double lo = x0, hi = x1;
+    for (int i = 0; i < num_lower; ++i) lo = std::max(lo, lower_ax[i] + (y - lower_ay[i]) * lower_slope[i]);
+    for (int i = 0; i < num_upper; ++i) hi = std::min(hi, upper_ax[i] + (y - upper_ay[i]) * upper_slope[i]);
+    lo = std::min(lo, hi_limit), hi = std::max(hi, lo_limit);  // keeps int conversion in range
+    int first = ceil_to_int(lo), last = floor_to_int(hi);
+    const double lo_round = floor_to_int(lo + 0.5), hi_round = floor_to_int(hi + 0.5);
+    const bool settle_first = std::fabs(lo - lo_round) < kSnap * (1.0 + std::fabs(lo));
+    const bool settle_last = std::fabs(hi - hi_round) < kSnap * (1.0 + std::fabs(hi));
+    if (settle_first | settle_last) {
+      double row[4];
+      for (int i = 0; i < n; ++i) row[i] = edges[i].dx * (y - edges[i].ay);
+      auto inside = [&](int x) {
+        for (int i = 0; i < n; ++i) {
+          const double e = edges[i].sign * (row[i] - edges[i].dy * (x - edges[i].ax));
+          if (!(e > 0.0 || (e == 0.0 && edges[i].owns_zero))) return false;
+        }
+        return true;
+      };
+      if (settle_first) {
+        first = std::max(x0, int(lo_round));
+        if (first <= x1 && !inside(first)) ++first;
+        else if (first > x0 && inside(first - 1)) --first;
+      }
+      if (settle_last) {
+        last = std::min(x1, int(hi_round));
+        if (last >= x0 && !inside(last)) --last;
+        else if (last < x1 && inside(last + 1)) ++last;
+      }
+    }
+    first = std::max(first, x0), last = std::min(last, x1);
+    if (first <= last) visit_span(y, first, last);
+  }
+}
+
+/// Calls visit(x, y) for every integer point of `rect` the polygon owns (see above).
+template <class Visit>
+inline void scan_polygon(const double (*poly)[2], int n, const PixelRect& rect, Visit&& visit) {
+  scan_polygon_spans(poly, n, rect, [&](int y, int first, int last) {
+    for (int x = first; x <= last; ++x) visit(x, y);
+  });
 }
 
 }  // namespace hybridvr

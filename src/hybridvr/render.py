@@ -4,6 +4,7 @@ runs it in a single process (the distributed version plugs into the same stages)
 from __future__ import annotations
 
 import contextlib
+import numbers
 import time
 
 import numpy as np
@@ -66,7 +67,7 @@ def _check_background(background, background_image, background_depth, width, hei
             raise InvalidParameterError(f"background_depth: shape {depth.shape}, expected ({height}, {width})")
         if np.isnan(depth).any():
             raise InvalidParameterError("background_depth: NaN depth; use inf where there is no geometry")
-        background_depth = np.ascontiguousarray(depth, dtype=np.float32)
+        background_depth = np.ascontiguousarray(depth, dtype=np.float64)
     return background, background_image, background_depth
 
 
@@ -139,7 +140,8 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     _validate.choice(sampler, "sampler", SAMPLERS)
     _validate.choice(small_elements, "small_elements", SMALL_ELEMENT_RULES)
     large_element_samples = _validate.int_in_range(large_element_samples, "large_element_samples", 0, 2**62)
-    if not (isinstance(early_termination, (int, float)) and 0 < early_termination <= 1):
+    if isinstance(early_termination, bool) or not isinstance(early_termination, numbers.Real) \
+            or not 0 < early_termination <= 1:
         raise InvalidParameterError(f"early_termination = {early_termination!r}, expected 0 < early_termination <= 1")
     if camera is not None and not isinstance(camera, Camera):
         raise InvalidParameterError(f"camera: {type(camera).__name__}, expected a hybridvr.Camera")
@@ -173,7 +175,11 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
                 tables.opacity_table, tables.opacity_domain, opacity_channel, 0)
         with seconds.stage("stage3"):
             all_tiles = np.arange(store.num_tiles, dtype=np.int32)
-            stats3 = _core.rasterize_stage3(store, mesh_arrays, core_frame, deferred, all_tiles)
+            wrote, stats3 = _core.rasterize_stage3(store, mesh_arrays, core_frame, deferred, all_tiles)
+            if small_elements == "nearest":
+                # A deferred element can still contain no sample (a sliver with a big box).
+                _core.add_nearest_candidates(store, mesh_arrays, core_frame, deferred[wrote == 0],
+                                             tables.opacity_table, tables.opacity_domain, opacity_channel, 0)
         with seconds.stage("composite"):
             nearest_filled = store.resolve_candidates()
             rgba, composite_stats = _core.composite(

@@ -27,6 +27,8 @@ def check_output_path(path, *, overwrite=True):
         raise OutputError(f"{path}: folder {folder} does not exist")
     if not os.access(folder, os.W_OK):
         raise OutputError(f"{path}: folder {folder} is not writable")
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder, expected a file name")
     if path.exists() and not overwrite:
         raise OutputError(f"{path}: file exists (refusing to overwrite)")
     return path

@@ -16,7 +16,7 @@ nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, 
                           std::pair<double, double> color_domain, const CArray<float, nb::ndim<1>>& opacity_table,
                           std::pair<double, double> opacity_domain, int color_channel, int opacity_channel,
                           double unit_distance, double early_termination,
-                          std::optional<CArray<float, nb::ndim<2>>> background_depth,
+                          std::optional<CArray<double, nb::ndim<2>>> background_depth,
                           std::optional<CArray<int32_t, nb::ndim<1>>> tiles) {
   const Frame frame = frame_from_dict(frame_dict);
   if (frame.width != store.width() || frame.height != store.height() || frame.samples != store.samples())

@@ -62,16 +62,30 @@ nb::dict stats_dict(const RasterStats& s) {
   return d;
 }
 
-nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, int64_t large_element_samples,
-                 bool nearest, const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
-                 int opacity_channel, int64_t first_global_id) {
-  const MeshView view = mesh.view(first_global_id);
-  const Frame frame = frame_from_dict(frame_dict);
+std::vector<int64_t> checked_elements(const Int64s& elements, const MeshView& view, const char* where) {
+  std::vector<int64_t> list(elements.data(), elements.data() + elements.size());
+  for (int64_t e : list)
+    if (e < 0 || e >= view.num_cells)
+      throw std::invalid_argument(std::string(where) + ": element index " + std::to_string(e) + " out of range");
+  return list;
+}
+
+RasterOptions options_from(int64_t large_element_samples, bool nearest, const CArray<float, nb::ndim<1>>& opacity_table,
+                           std::pair<double, double> opacity_domain, int opacity_channel) {
   RasterOptions options;
   options.large_element_samples = large_element_samples;
   options.nearest = nearest;
   options.opacity = table_from(opacity_table.data(), opacity_table.size(), opacity_domain, 1);
   options.opacity_channel = opacity_channel;
+  return options;
+}
+
+nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, int64_t large_element_samples,
+                 bool nearest, const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
+                 int opacity_channel, int64_t first_global_id) {
+  const MeshView view = mesh.view(first_global_id);
+  const Frame frame = frame_from_dict(frame_dict);
+  const RasterOptions options = options_from(large_element_samples, nearest, opacity_table, opacity_domain, opacity_channel);
   RasterStats stats;
   std::vector<int64_t> deferred;
   {
@@ -82,19 +96,31 @@ nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
   return nb::make_tuple(to_numpy(std::move(deferred), {n}), stats_dict(stats));
 }
 
-nb::dict stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
-                const CArray<int32_t, nb::ndim<1>>& tiles) {
+nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
+                 const CArray<int32_t, nb::ndim<1>>& tiles) {
   const MeshView view = mesh.view(0);
   const Frame frame = frame_from_dict(frame_dict);
-  std::vector<int64_t> list(elements.data(), elements.data() + elements.size());
-  for (int64_t e : list)
-    if (e < 0 || e >= view.num_cells) throw std::invalid_argument("rasterize_stage3: element index out of range");
+  const std::vector<int64_t> list = checked_elements(elements, view, "rasterize_stage3");
   std::vector<int32_t> own(tiles.data(), tiles.data() + tiles.size());
   RasterStats stats;
+  std::vector<uint8_t> wrote;
   {
     nb::gil_scoped_release release;
-    rasterize_stage3(view, frame, list, own, store, stats);
+    wrote = rasterize_stage3(view, frame, list, own, store, stats);
   }
+  const size_t n = wrote.size();
+  return nb::make_tuple(to_numpy(std::move(wrote), {n}), stats_dict(stats));
+}
+
+nb::dict nearest(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
+                 const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
+                 int opacity_channel, int64_t first_global_id) {
+  const MeshView view = mesh.view(first_global_id);
+  const Frame frame = frame_from_dict(frame_dict);
+  const std::vector<int64_t> list = checked_elements(elements, view, "add_nearest_candidates");
+  const RasterOptions options = options_from(0, true, opacity_table, opacity_domain, opacity_channel);
+  RasterStats stats;
+  add_nearest_candidates(view, frame, list, options, store, stats);
   return stats_dict(stats);
 }
 
@@ -119,7 +145,11 @@ void bind_raster(nb::module_& m) {
         nb::arg("opacity_channel"), nb::arg("first_global_id"),
         "Stage 1: samples small elements into store; returns (deferred element indices, stats).");
   m.def("rasterize_stage3", &stage3, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
-        nb::arg("tiles"), "Stage 3: samples `elements` over the listed tiles only; returns stats.");
+        nb::arg("tiles"),
+        "Stage 3: samples `elements` over the listed tiles only; returns (wrote (n,) uint8 per element, stats).");
+  m.def("add_nearest_candidates", &nearest, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
+        nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("opacity_channel"), nb::arg("first_global_id"),
+        "Adds nearest-rule candidates for `elements` (elements that contain no sample).");
   m.def("rasterize_screen_tet", &screen_tet, nb::arg("vertices"),
         "Lattice points (K, 3) int32 (x, y, d) owned by a tetrahedron given in screen space.");
 }

@@ -38,13 +38,7 @@ inline Frame frame_from_dict(const nb::dict& d) {
 
 /// A transfer-function table over [domain[0], domain[1]].
 inline Table1D table_from(const float* entries, size_t count, std::pair<double, double> domain, int stride) {
-  Table1D t;
-  t.entries = entries;
-  t.size = int(count / stride);
-  t.stride = stride;
-  t.lo = domain.first;
-  t.hi = domain.second;
-  return t;
+  return Table1D(entries, int(count / stride), stride, domain.first, domain.second);
 }
 
 /// Wraps a std::vector in a numpy array that owns it.
