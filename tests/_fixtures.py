@@ -221,6 +221,12 @@ def rasterize(frame, mesh, fields, per_node, *, large=100, nearest=False, table=
     if tiles is None:
         tiles = np.arange(store.num_tiles, dtype=np.int32)
     stats3 = _core.rasterize_stage3(store, arrays, core_frame, deferred, tiles)
+    if isinstance(stats3, tuple):  # (wrote per deferred element, stats), as render.py uses it
+        wrote, stats3 = stats3
+        if nearest:  # a deferred element can contain no sample too
+            _core.add_nearest_candidates(store, arrays, core_frame, deferred[wrote == 0],
+                                         np.ascontiguousarray(table, dtype=np.float32), domain,
+                                         opacity_channel, first_global_id)
     filled = store.resolve_candidates() if (nearest and resolve) else 0
     where, values = store.sample_list()
     order = np.lexsort((where[:, 2], where[:, 1], where[:, 0]))

@@ -13,7 +13,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
-from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 import _fixtures as fx  # noqa: E402
@@ -103,7 +103,7 @@ def test_fast_oracle_agrees_with_oracle():
         w = rng.dirichlet(np.ones(3), size=4)
         samples.append(w @ t + rng.normal(scale=[[0.0], [1e-10], [1e-3], [1e-2]], size=(4, 3)))
     samples = np.concatenate(samples)
-    values = fx._oracle.linear_field(mesh.points) + np.sin(3 * mesh.points[:, 0])
+    values = _oracle.linear_field(mesh.points) + np.sin(3 * mesh.points[:, 0])
     owner, got = fx.locate(mesh, samples, point_values=values)
     want_owner, want = _oracle.locate_samples(*mesh.oracle_args(), samples, point_values=values)
     np.testing.assert_array_equal(owner, want_owner)
@@ -161,14 +161,13 @@ def make_cell(rng, ctype, shape, inverted):
     raise ValueError(shape)
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=50, **SETTINGS)
 @given(ctype=st.sampled_from(TYPES), seed=st.integers(0, 2 ** 32 - 1),
        shape=st.sampled_from(["regular", "regular", "thin", "near_collapse"]),
        inverted=st.sampled_from(["none", "order", "reflect"]), perspective=st.booleans())
 def test_single_cell_matches_oracle(ctype, seed, shape, inverted, perspective):
     rng = np.random.default_rng(seed)
     pts = make_cell(rng, ctype, shape, inverted)
-    assume(fx.centroid_cones_consistent(ctype, pts))  # see test_known_bug_warped_cells
     mesh = fx.Mesh.single(ctype, pts)
     frame = camera_for(mesh.bounds, rng, perspective).frame(mesh.bounds, 16, 12, 12)
     node_values = rng.normal(size=len(pts))
@@ -189,7 +188,7 @@ def test_single_cell_matches_oracle(ctype, seed, shape, inverted, perspective):
         assert inside.sum() > 5  # the camera really looks at the cell
 
 
-@settings(max_examples=20, **SETTINGS)
+@settings(max_examples=25, **SETTINGS)
 @given(kind=st.sampled_from(["tet", "hex", "wedge", "pyramid", "mixed"]),
        seed=st.integers(0, 2 ** 32 - 1), perspective=st.booleans(),
        inverted=st.sampled_from(["none", "reflect"]))
@@ -198,7 +197,6 @@ def test_small_mesh_matches_oracle(kind, seed, perspective, inverted):
     mesh = fx.block_mesh(rng, kind, 2, jitter=0.1)
     if inverted == "reflect":  # every cell inverted
         mesh.points[:, 1] = -mesh.points[:, 1]
-    assume(fx.mesh_cones_consistent(mesh))
     frame = camera_for(mesh.bounds, rng, perspective).frame(mesh.bounds, 16, 12, 12)
     node_values = rng.normal(size=len(mesh.points))
     cells = np.arange(mesh.num_cells, dtype=np.float64)
@@ -280,7 +278,8 @@ def test_lattice_through_vertices_tie_rules(name):
         view = f"forward {forward} up {up}"
         assert total_overlaps(r) == 0, view
         missing, extra = np.argwhere(expected & ~written), np.argwhere(~expected & written)
-        assert len(missing) == 0 and len(extra) == 0, f"{view}: missing {missing[:4].tolist()}, extra {extra[:4].tolist()}"
+        assert len(missing) == 0 and len(extra) == 0, (
+            f"{view}: missing {missing[:4].tolist()}, extra {extra[:4].tolist()}")
         X = frame.sample_points(*np.nonzero(written))
         assert_values_close(values[written][:, 0], _oracle.linear_field(X), view)
 
@@ -305,7 +304,7 @@ def test_mixed_mesh_is_conforming():
 # --------------------------------------------------------------------------------------
 # 4. linear fields
 # --------------------------------------------------------------------------------------
-@settings(max_examples=30, **SETTINGS)
+@settings(max_examples=40, **SETTINGS)
 @given(what=st.sampled_from([f"cell:{t}" for t in TYPES] + ["mesh:tet", "mesh:hex", "mesh:wedge",
                                                               "mesh:pyramid", "mesh:mixed"]),
        seed=st.integers(0, 2 ** 32 - 1), perspective=st.booleans(),
@@ -318,7 +317,6 @@ def test_linear_field_reproduced_everywhere(what, seed, perspective, inverted):
         mesh = fx.Mesh.single(ctype, fx.random_cell(rng, ctype, jitter=0.12, inverted=inverted))
     else:
         mesh = fx.block_mesh(rng, arg, 2, jitter=0.1)
-    assume(fx.mesh_cones_consistent(mesh))
     a, b = float(rng.normal()), rng.normal(size=3) * 3
     field = _oracle.linear_field(mesh.points, a, b)
     frame = camera_for(mesh.bounds, rng, perspective).frame(mesh.bounds, 16, 12, 12)
@@ -453,22 +451,24 @@ def test_hexes_collapsed_on_an_axis(perspective):
 
 
 def test_collapsed_hex_writes_what_the_equivalent_wedge_writes():
+    # Hex nodes 0 = 3 and 4 = 7 on wedge nodes 0 and 3: the same solid, planar faces.
     rng = np.random.default_rng(12)
+    as_hex = [0, 1, 2, 0, 3, 4, 5, 3]
     for perspective in (True, False):
-        wedge = fx.random_cell(rng, WEDGE, jitter=0.0)  # planar faces
-        hex_pts = wedge[[0, 1, 2, 0, 3, 4, 5, 3]]
-        frame = camera_for(fx.Mesh.single(WEDGE, wedge).bounds, rng, perspective).frame(
-            fx.Mesh.single(WEDGE, wedge).bounds, 24, 20, 16)
-        field_w = _oracle.linear_field(wedge)
-        rw = render_every_path(frame, fx.Mesh.single(WEDGE, wedge), [field_w], [True])
-        rh = render_every_path(frame, fx.Mesh.single(HEX, hex_pts), [field_w[[0, 1, 2, 0, 3, 4, 5, 3]]], [True])
-        assert len(rw.where) > 20
+        wedge = fx.Mesh.single(WEDGE, fx.random_cell(rng, WEDGE, jitter=0.0))
+        collapsed = fx.Mesh.single(HEX, wedge.points[as_hex])
+        frame = camera_for(wedge.bounds, rng, perspective).frame(wedge.bounds, 24, 20, 16)
+        field = _oracle.linear_field(wedge.points)
+        rw = render_every_path(frame, wedge, [field], [True])
+        rh = render_every_path(frame, collapsed, [field[as_hex]], [True])
+        assert len(rw.where) > 20 and rh.stats1["elements_skipped_degenerate"] == 0
         np.testing.assert_array_equal(rh.where, rw.where)
         assert_values_close(rh.values[:, 0], rw.values[:, 0], "collapsed hex vs wedge")
 
 
 # --------------------------------------------------------------------------------------
-# Known bug: cells that are not star-shaped about their node average
+# Cells that are not star-shaped about their node average (cones from another apex,
+# or signed cones), and pinched cells
 # --------------------------------------------------------------------------------------
 WARPED = {
     # Valid pyramid (both base-triangle cones from the apex positive), base nodes 0 and
@@ -484,10 +484,8 @@ WARPED = {
 }
 
 
-@pytest.mark.xfail(strict=True, reason="core bug: sub-tets are cones from the node average, "
-                   "so cells not star-shaped about it write samples outside themselves")
 @pytest.mark.parametrize("name", sorted(WARPED))
-def test_known_bug_warped_cells(name):
+def test_cells_not_star_shaped_about_their_node_average(name):
     ctype, pts, camera = WARPED[name]
     pts = np.array(pts, dtype=np.float64)
     assert not fx.centroid_cones_consistent(ctype, pts)
@@ -501,9 +499,7 @@ def test_known_bug_warped_cells(name):
     assert total_overlaps(r) == 0
 
 
-@pytest.mark.xfail(strict=True, reason="core bug: the degeneracy test sums |sub-tet volumes|, "
-                   "so a hex pinched onto a non-planar quad is sampled (each sample twice)")
-def test_known_bug_hex_pinched_onto_a_warped_quad():
+def test_hex_pinched_onto_a_warped_quad_writes_nothing():
     # Top face == bottom face, a non-planar quad (a pinch-out layer of a curvilinear
     # grid): zero volume, the oracle finds nothing inside, so nothing may be written.
     quad = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0.3), (0, 1, 0)], dtype=np.float64)
@@ -516,22 +512,6 @@ def test_known_bug_hex_pinched_onto_a_warped_quad():
     for a in LARGE:
         r = fx.rasterize(frame, mesh, [np.array([1.0])], [False], large=a)
         assert len(r.where) == 0 and total_overlaps(r) == 0, a
-
-
-@pytest.mark.xfail(strict=True, reason="core bug: deferred (large) elements never get a "
-                   "nearest-rule candidate, so the store depends on large_element_samples")
-def test_known_bug_nearest_rule_depends_on_large_element_samples():
-    # A needle whose screen box holds 9 x 8 x 8 = 576 lattice points but which contains
-    # none: with the nearest rule it must fill the lattice point nearest its centroid
-    # (8, 8, 8) whatever large_element_samples is.
-    frame, to_world = fx.paper_frame()
-    needle = [(1.8, 1.3, 1.3), (10.2, 9.6, 9.8), (10.3, 9.7, 9.6), (10.1, 9.8, 9.7)]
-    mesh = fx.Mesh.single(TET, to_world(needle))
-    X, _ = fx.sample_grid(frame)
-    assert not (fx.locate(mesh, X)[0] >= 0).any()
-    for a in (10 ** 9, 100, 0):
-        r = fx.rasterize(frame, mesh, [np.array([1.0])], [False], large=a, nearest=True)
-        assert r.where.tolist() == [[8, 8, 8]], a
 
 
 # --------------------------------------------------------------------------------------
@@ -577,6 +557,40 @@ def test_nearest_rule_single_tiny_tet(perspective):
         assert on.where.tolist() == [np.round(centroid_screen).astype(int).tolist()]
         np.testing.assert_allclose(on.values[0, 0], values.mean(), rtol=1e-6)
         done += 1
+
+
+def test_nearest_rule_applies_to_deferred_elements():
+    # A needle whose screen box holds 9 x 8 x 8 = 576 lattice points but which contains
+    # none: with the nearest rule it fills the lattice point nearest its centroid
+    # (8, 8, 8) whether it is sampled in stage 1 or deferred to stage 3.
+    frame, to_world = fx.paper_frame()
+    needle = [(1.8, 1.3, 1.3), (10.2, 9.6, 9.8), (10.3, 9.7, 9.6), (10.1, 9.8, 9.7)]
+    mesh = fx.Mesh.single(TET, to_world(needle))
+    X, _ = fx.sample_grid(frame)
+    assert not (fx.locate(mesh, X)[0] >= 0).any()
+    for a, deferred in [(10 ** 9, 0), (576, 0), (575, 1), (0, 1)]:
+        r = fx.rasterize(frame, mesh, [np.array([1.0])], [False], large=a, nearest=True)
+        assert r.stats1["elements_deferred"] == deferred, a
+        assert r.where.tolist() == [[8, 8, 8]], a
+        off = fx.rasterize(frame, mesh, [np.array([1.0])], [False], large=a, nearest=False)
+        assert len(off.where) == 0
+
+
+@pytest.mark.parametrize("name", sorted(DEMO))
+def test_nearest_rule_store_independent_of_large_element_samples(name):
+    # A coarse image: many elements hold no sample; the nearest rule fills samples
+    # only where nothing contains them, identically for every split of the elements.
+    mesh = DEMO[name]
+    frame = Camera.fit(mesh.bounds, direction=(-1, -0.7, -0.4)).frame(mesh.bounds, 10, 8, 6)
+    fields = [mesh.points @ (0.3, -0.2, 0.7), np.arange(mesh.num_cells, dtype=np.float64)]
+    r = render_every_path(frame, mesh, fields, [True, False], nearest=True)
+    plain = fx.rasterize(frame, mesh, fields, [True, False], nearest=False)
+    assert r.nearest_filled == len(r.where) - len(plain.where)
+    keep = np.isin(r.where.view("i4,i4,i4").ravel(), plain.where.view("i4,i4,i4").ravel())
+    np.testing.assert_array_equal(r.where[keep], plain.where)
+    np.testing.assert_array_equal(r.values[keep].view(np.uint32), plain.values.view(np.uint32))
+    if name == "tets":
+        assert r.nearest_filled > 0
 
 
 def test_nearest_rule_never_overwrites_a_containing_element():
@@ -720,8 +734,7 @@ def test_elements_outside_the_frustum_are_culled():
     # each sample lies where the oracle says
     X, _ = fx.sample_grid(frame)
     owner, _ = fx.locate(mesh, X)
-    written, vals = r.dense(frame)
-    assert_coverage(owner, written.ravel())
+    assert_coverage(owner, r.dense(frame)[0].ravel())
 
 
 def test_perspective_culls_elements_behind_the_eye():
@@ -732,7 +745,8 @@ def test_perspective_culls_elements_behind_the_eye():
     mesh = fx.Mesh.from_cells(np.vstack([front, behind]), [(TET, [0, 1, 2, 3]), (TET, [4, 5, 6, 7])])
     frame = camera.frame(fx.Mesh.single(TET, front).bounds, 24, 20, 16)
     r = fx.rasterize(frame, mesh, [np.array([1.0, 2.0])], [False])
-    assert r.stats1["elements_culled"] == 1 and r.stats1["elements_sampled"] + r.stats1["elements_deferred"] == 1
+    assert r.stats1["elements_culled"] == 1
+    assert r.stats1["elements_sampled"] + r.stats1["elements_deferred"] == 1
     assert len(r.where) > 0 and np.all(r.values == 1.0)
 
 
@@ -755,7 +769,7 @@ def test_bad_mesh_arrays_are_rejected():
         stage1(arrays([np.ones(3)], [True]))
     with pytest.raises(ValueError, match="need 1 or 2 fields"):
         stage1(arrays([np.ones(1)] * 3, [False] * 3))
-    with pytest.raises(ValueError, match="element index out of range"):
+    with pytest.raises(ValueError, match="element index.* out of range"):
         _core.rasterize_stage3(store, arrays([np.ones(1)], [False]), frame.as_core_dict(),
                                np.array([1], np.int64), tiles)
     assert store.count_samples() == 0

@@ -18,8 +18,9 @@ constexpr double kLatticeEps = 1e-7;  // screen units: keeps lattice points on a
 template <class Shape>
 struct LoadedElement {
   static constexpr int n = Shape::num_nodes;
-  double cam[n + 1][3];  // index n: centroid
-  double world[n][3];
+  double cam[n + 1][3];    // index n: the node average
+  double world[n + 1][3];  // index n: the node average
+  double world_diag = 0.0;  // diagonal of the world bounding box
   double nodal[kMaxChannels][n];
   double constant[kMaxChannels];
   double lo[kMaxChannels], hi[kMaxChannels];
@@ -28,13 +29,21 @@ struct LoadedElement {
 
   LoadedElement(const MeshView& mesh, int64_t e) : channels(mesh.num_channels) {
     const int64_t* nodes = mesh.nodes_of(e);
-    for (int k = 0; k < 3; ++k) cam[n][k] = 0.0;
+    for (int k = 0; k < 3; ++k) cam[n][k] = world[n][k] = 0.0;
     for (int i = 0; i < n; ++i)
       for (int k = 0; k < 3; ++k) {
         cam[i][k] = mesh.points[3 * nodes[i] + k];
         world[i][k] = mesh.world_points[3 * nodes[i] + k];
         cam[n][k] += cam[i][k] / n;
+        world[n][k] += world[i][k] / n;
       }
+    double d2 = 0.0;
+    for (int k = 0; k < 3; ++k) {
+      double lo = world[0][k], hi = lo;
+      for (int i = 1; i < n; ++i) lo = std::min(lo, world[i][k]), hi = std::max(hi, world[i][k]);
+      d2 += (hi - lo) * (hi - lo);
+    }
+    world_diag = std::sqrt(d2);
     for (int c = 0; c < channels; ++c) {
       per_node[c] = mesh.fields[c].per_node;
       if (!per_node[c]) {
@@ -169,54 +178,121 @@ inline void slice_range(const Frame& frame, double zmin, double zmax, int d0, in
   hi = std::min(d1, int(std::floor(frame.depth_of(zmax))) + 1);
 }
 
+/// Writes the values of element `el` at samples (first..last, y, s) of slice depth z.
+template <class Shape>
+struct SpanWriter {
+  const Frame& frame;
+  SampleStore& store;
+  Interpolator<Shape>& interp;
+  int channels;
+  int64_t written = 0, overlaps = 0;
+
+  void operator()(int s, double z, int y, int first, int last) {
+    const double inv_kx = 1.0 / frame.x_scale(z), inv_ky = 1.0 / frame.y_scale(z);
+    interp.begin_row((y - frame.y_offset()) * inv_ky, z, inv_kx, frame.x_offset());
+    const int chunk = s / kChunkDepth;
+    const int row_offset = ((s % kChunkDepth) * kTileSize + y % kTileSize) * kTileSize;
+    // A span may cross brick columns; each brick is touched once per span piece.
+    for (int x = first; x <= last;) {
+      const int piece_end = std::min(last, (x / kTileSize) * kTileSize + kTileSize - 1);
+      float* brick = store.touch_brick(store.tile_of(x, y), chunk);
+      for (; x <= piece_end; ++x) {
+        float values[kMaxChannels];
+        interp.at(x, values);
+        if (store_sample(brick, row_offset + x % kTileSize, channels, values)) ++written;
+        else ++overlaps;
+      }
+    }
+  }
+};
+
+/// Slice polygon of sub-tet `t` at slice s, projected to screen space; returns its size.
+template <class Shape>
+int projected_slice(const LoadedElement<Shape>& el, const SubTet& t, const Frame& frame, double z, double (&poly)[4][2]) {
+  double v[4][3];
+  for (int i = 0; i < 4; ++i)
+    for (int k = 0; k < 3; ++k) v[i][k] = el.cam[t.v[i]][k];
+  const int n = slice_tet(v, z, poly);
+  const double kx = frame.x_scale(z), ky = frame.y_scale(z), cx = frame.x_offset(), cy = frame.y_offset();
+  for (int i = 0; i < n; ++i) poly[i][0] = poly[i][0] * kx + cx, poly[i][1] = poly[i][1] * ky + cy;
+  return n;
+}
+
+template <class Shape>
+void depth_extent(const LoadedElement<Shape>& el, const SubTet* tets, int count, double& zmin, double& zmax) {
+  zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
+  for (int t = 0; t < count; ++t)
+    for (int i = 0; i < 4; ++i) zmin = std::min(zmin, el.cam[tets[t].v[i]][2]), zmax = std::max(zmax, el.cam[tets[t].v[i]][2]);
+}
+
+/// An element no apex sees every face of from inside (strongly warped): per slice, the
+/// signed cone polygons are summed in a small cover buffer and the points with a
+/// nonzero winding number are written.
+template <class Shape>
+void rasterize_signed(const LoadedElement<Shape>& el, const ElementTets& geometry, const Frame& frame,
+                      const Footprint& fp, const PixelRect& rect, SpanWriter<Shape>& write) {
+  double zmin, zmax;
+  depth_extent(el, geometry.tets, geometry.count, zmin, zmax);
+  int s_lo, s_hi;
+  slice_range(frame, zmin, zmax, fp.d0, fp.d1, s_lo, s_hi);
+  static thread_local std::vector<int8_t> cover;
+  const int width = rect.x1 - rect.x0 + 1;
+  cover.assign(size_t(width) * (rect.y1 - rect.y0 + 1), 0);
+  for (int s = s_lo; s <= s_hi; ++s) {
+    const double z = frame.slice_z(s);
+    int y_min = rect.y1 + 1, y_max = rect.y0 - 1;
+    for (int t = 0; t < geometry.count; ++t) {
+      double poly[4][2];
+      const int n = projected_slice(el, geometry.tets[t], frame, z, poly);
+      if (n == 0) continue;
+      scan_polygon_spans(poly, n, rect, [&](int y, int first, int last) {
+        int8_t* row = cover.data() + size_t(y - rect.y0) * width - rect.x0;
+        for (int x = first; x <= last; ++x) row[x] += geometry.sign[t];
+        y_min = std::min(y_min, y), y_max = std::max(y_max, y);
+      });
+    }
+    for (int y = y_min; y <= y_max; ++y) {
+      int8_t* row = cover.data() + size_t(y - rect.y0) * width - rect.x0;
+      for (int x = rect.x0; x <= rect.x1; ++x) {
+        if (!row[x]) continue;
+        int last = x;
+        while (last < rect.x1 && row[last + 1]) ++last;
+        write(s, z, y, x, last);
+        for (int k = x; k <= last; ++k) row[k] = 0;
+        x = last;
+      }
+    }
+  }
+}
+
 /// The per-element kernel: writes the samples element e owns inside `rect` (a region a
 /// single thread owns). Returns the number of samples newly filled.
 template <class Shape>
 int64_t rasterize_element(const MeshView& mesh, const Frame& frame, int64_t e, const Footprint& fp,
                           const PixelRect& rect, SampleStore& store, int64_t& overlaps) {
   const LoadedElement<Shape> el(mesh, e);
-  SubTet subtets[kMaxSubTets];
-  const int num_subtets = build_subtets<Shape>(el.world, subtets);
+  ElementTets geometry;
+  build_element_tets<Shape>(el.world, el.world_diag, geometry);
   Interpolator<Shape> interp(el);
-  int64_t written = 0;
-  for (int t = 0; t < num_subtets; ++t) {
-    double v[4][3];
-    double zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
-    for (int i = 0; i < 4; ++i) {
-      for (int k = 0; k < 3; ++k) v[i][k] = el.cam[subtets[t].v[i]][k];
-      zmin = std::min(zmin, v[i][2]), zmax = std::max(zmax, v[i][2]);
-    }
-    int s_lo, s_hi;
-    slice_range(frame, zmin, zmax, fp.d0, fp.d1, s_lo, s_hi);
-    for (int s = s_lo; s <= s_hi; ++s) {
-      const double z = frame.slice_z(s);
-      double poly[4][2];
-      const int n = slice_tet(v, z, poly);
-      if (n == 0) continue;
-      const double kx = frame.x_scale(z), ky = frame.y_scale(z);
-      const double inv_kx = 1.0 / kx, inv_ky = 1.0 / ky;
-      const double cx = frame.x_offset(), cy = frame.y_offset();
-      for (int i = 0; i < n; ++i) poly[i][0] = poly[i][0] * kx + cx, poly[i][1] = poly[i][1] * ky + cy;
-      const int chunk = s / kChunkDepth;
-      const int depth_offset = (s % kChunkDepth) * kTileSize * kTileSize;
-      scan_polygon_spans(poly, n, rect, [&](int y, int first, int last) {
-        interp.begin_row((y - cy) * inv_ky, z, inv_kx, cx);
-        const int row_offset = depth_offset + (y % kTileSize) * kTileSize;
-        // A span may cross brick columns; each brick is touched once per span piece.
-        for (int x = first; x <= last;) {
-          const int piece_end = std::min(last, (x / kTileSize) * kTileSize + kTileSize - 1);
-          float* brick = store.touch_brick(store.tile_of(x, y), chunk);
-          for (; x <= piece_end; ++x) {
-            float values[kMaxChannels];
-            interp.at(x, values);
-            if (store_sample(brick, row_offset + x % kTileSize, el.channels, values)) ++written;
-            else ++overlaps;
-          }
-        }
-      });
+  SpanWriter<Shape> write{frame, store, interp, el.channels};
+  if (!geometry.signs_agree) {
+    rasterize_signed(el, geometry, frame, fp, rect, write);
+  } else {
+    for (int t = 0; t < geometry.count; ++t) {
+      double zmin, zmax;
+      depth_extent(el, &geometry.tets[t], 1, zmin, zmax);
+      int s_lo, s_hi;
+      slice_range(frame, zmin, zmax, fp.d0, fp.d1, s_lo, s_hi);
+      for (int s = s_lo; s <= s_hi; ++s) {
+        const double z = frame.slice_z(s);
+        double poly[4][2];
+        const int n = projected_slice(el, geometry.tets[t], frame, z, poly);
+        if (n) scan_polygon_spans(poly, n, rect, [&](int y, int first, int last) { write(s, z, y, first, last); });
+      }
     }
   }
-  return written;
+  overlaps += write.overlaps;
+  return write.written;
 }
 
 template <class Shape>
@@ -231,14 +307,11 @@ Footprint footprint_of(const MeshView& mesh, const Frame& frame, int64_t e, int6
   }
   const double diag = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
                                 (hi[2] - lo[2]) * (hi[2] - lo[2]));
-  SubTet subtets[kMaxSubTets];
-  const int num_subtets = build_subtets<Shape>(el.world, subtets);
-  double volume6 = 0.0;
-  for (int t = 0; t < num_subtets; ++t) {
-    const int* s = subtets[t].v;
-    volume6 += std::fabs(tet_volume6(el.cam[s[0]], el.cam[s[1]], el.cam[s[2]], el.cam[s[3]]));
-  }
-  if (!(diag > 0.0) || !(volume6 > 6e-12 * diag * diag * diag)) {
+  ElementTets geometry;
+  build_element_tets<Shape>(el.world, el.world_diag, geometry);
+  // The signed volume: cones over a pinched (zero-volume) shape cancel.
+  const double volume6 = std::fabs(geometry.volume6), world_diag = el.world_diag;
+  if (!(diag > 0.0) || !(volume6 > 6e-12 * world_diag * world_diag * world_diag)) {
     fp.status = Footprint::Degenerate;
     return fp;
   }
