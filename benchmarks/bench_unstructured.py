@@ -620,27 +620,30 @@ def main(argv=None):
                         if hybrid and hybrid.get("seconds"):
                             r["ratio"] = r["seconds"] / hybrid["seconds"]
                         if png.exists() and hybrid:
+                            vtk_image = load_png(png)
                             r["psnr"], r["mean_abs_diff"] = psnr(
-                                load_png(png), load_png(images / f"unstructured_{tag}_hybridvr.png"))
+                                vtk_image, load_png(images / f"unstructured_{tag}_hybridvr.png"))
+                            r["image_empty"] = bool(vtk_image.max() == 0)
+                            if r["image_empty"]:
+                                note = (note + "; " if note else "") + "VTK image is empty (all black)"
             r.pop("scene", None) if renderer != "hybridvr" else None
             r.update({**base, "renderer": renderer, "note": note, "load": load,
                       "png": str(png) if png.exists() else None})
             if not r.get("ok"):
                 png.unlink(missing_ok=True) if not r.get("renders") else None
             report["results"].append(r)
-            log(f"   -> {fmt_seconds(r.get('seconds'))} s"
+            log(f"   -> {fmt_seconds(r.get('seconds'))} s (load {load['load1']:.2f})"
                 + (f", ratio {r['ratio']:.1f}" if r.get("ratio") else "")
                 + (f", PSNR {r['psnr']:.1f} dB" if r.get("psnr") else "")
                 + (f"  [{r['error'].splitlines()[0][:200]}]" if r.get("error") else ""))
-            meta.setdefault("vtk_version", r.get("vtk_version"))
+            if r.get("vtk_version"):
+                meta["vtk_version"] = r["vtk_version"]
             if r.get("gl_renderer"):
                 meta["gl_renderer"] = r["gl_renderer"]
             if r.get("window_class"):
                 meta["vtk_window"] = r["window_class"]
             write_json(args.json, report)  # keep what we have if a later worker hangs
 
-    if not any(r.get("vtk_version") for r in report["results"]):
-        meta.pop("vtk_version", None)
     write_json(args.json, report)
     table = markdown(report)
     print(table)

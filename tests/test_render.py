@@ -522,7 +522,7 @@ def sliver_camera_and_mesh():
 def test_nearest_rule_for_a_deferred_element():
     camera, mesh = sliver_camera_and_mesh()
     tf = constant_tf(0.5, 1.0)
-    kw = dict(camera=camera, transfer_function=tf, width=8, height=6, samples=10)
+    kw = dict(camera=camera, transfer_function=tf, width=8, height=6, samples=10, small_elements="nearest")
     small = hybridvr.render(mesh, large_element_samples=10**12, **kw)
     assert small.stats["samples_nearest"] == 1 and small.rgba[2, 3, 3] > 0
     large = hybridvr.render(mesh, large_element_samples=0, **kw)
@@ -661,7 +661,8 @@ def test_nearest_rule_tie_goes_to_the_lowest_element_id(values):
     camera, frame, mesh = two_tiny_tets(values)
     tf = TransferFunction(colors=[(0.0, (0.0, 0.0, 1.0)), (1.0, (1.0, 0.0, 0.0))],
                           opacity=[(0.0, 0.3), (1.0, 0.3)], unit_distance=1.0)
-    result = hybridvr.render(mesh, camera=camera, transfer_function=tf, width=8, height=6, samples=10)
+    result = hybridvr.render(mesh, camera=camera, transfer_function=tf, width=8, height=6, samples=10,
+                             small_elements="nearest")
     np.testing.assert_allclose(result.rgba[2, 3, :3], tf.color(values[0]), atol=1e-3)
 
 

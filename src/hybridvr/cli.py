@@ -30,7 +30,7 @@ def _add_view_options(p):
     p.add_argument("--elevation", type=float, default=0.0, help="rotate the camera up (degrees)")
     p.add_argument("--zoom", type=float, default=1.0, help="zoom factor (> 1 magnifies)")
     p.add_argument("--colormap", default=None, help="colormap name (e.g. viridis, inferno, coolwarm)")
-    p.add_argument("--small-elements", choices=("nearest", "drop"), default="nearest",
+    p.add_argument("--small-elements", choices=("nearest", "drop"), default="drop",
                    help="sub-sample elements: write their nearest sample, or drop them")
     p.add_argument("--large-element-samples", type=int, default=100,
                    help="screen-box samples above which an element is deferred to stage 3 (default 100)")

@@ -73,7 +73,7 @@ def _check_background(background, background_image, background_depth, width, hei
 
 def render(data, field=None, *, camera=None, transfer_function=None, width=1024, height=1024, samples=1000,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
-           background_depth=None, large_element_samples=100, small_elements="nearest", early_termination=0.995,
+           background_depth=None, large_element_samples=100, small_elements="drop", early_termination=0.995,
            threads=None, progress=None):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
@@ -107,10 +107,13 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     large_element_samples : int
         An element whose screen box holds more sample points than this is large:
         deferred from stage 1 to stage 3 (the paper's ``a``, default 100).
-    small_elements : {'nearest', 'drop'}
-        What an element that contains no sample point does: write its centroid's
-        nearest sample where no element wrote (highest opacity, then lowest element
-        id wins), or nothing.
+    small_elements : {'drop', 'nearest'}
+        What an element that contains no sample point does: nothing (``'drop'``, the
+        default), or write its centroid's nearest sample where no element wrote
+        (highest opacity, then lowest element id wins). ``'drop'`` measured closer
+        to a supersampled reference on both a fine watertight mesh and on isolated
+        sub-sample features (benchmarks/small_elements.py, docs/architecture.md):
+        the nearest rule gives a sub-sample element a whole sample's opacity.
     early_termination : float
         A ray stops once its opacity reaches this (default 0.995).
     threads : int, optional
