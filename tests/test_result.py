@@ -169,3 +169,14 @@ def test_repr_png(rendered):
 
 def test_repr(rendered):
     assert repr(rendered).startswith("RenderResult(16x12, ")
+
+
+def test_saved_file_has_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    result = hybridvr.RenderResult(np.zeros((2, 3, 4), np.float32), {}, background=(0, 0, 0))
+    path = result.save(tmp_path / "p.png")
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o666 & ~umask

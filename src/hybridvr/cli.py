@@ -10,6 +10,9 @@ import sys
 from . import errors
 
 EXIT_ERROR = 2
+# Three translucent bands of the demo density: the halo, the shell and the blobs.
+DEMO_OPACITY = [(0.0, 0.0), (0.04, 0.0), (0.07, 0.08), (0.1, 0.0), (0.2, 0.0), (0.3, 0.5), (0.36, 0.0),
+                (0.5, 0.0), (0.62, 0.9), (1.0, 1.0)]
 
 
 def _size(text):
@@ -18,6 +21,16 @@ def _size(text):
     except ValueError:
         raise argparse.ArgumentTypeError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1024x768") from None
     return w, h
+
+
+def _rgb(text):
+    try:
+        rgb = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        rgb = ()
+    if len(rgb) != 3:
+        raise argparse.ArgumentTypeError(f"--background {text!r}: expected R,G,B, e.g. 0.1,0.1,0.2")
+    return rgb
 
 
 def _add_view_options(p):
@@ -35,6 +48,8 @@ def _add_view_options(p):
     p.add_argument("--large-element-samples", type=int, default=100,
                    help="screen-box samples above which an element is deferred to stage 3 (default 100)")
     p.add_argument("--threads", type=int, default=None, help="OpenMP threads (default: all cores)")
+    p.add_argument("--background", type=_rgb, default=(0.0, 0.0, 0.0), metavar="R,G,B",
+                   help="background colour, components in [0, 1] (default 0,0,0)")
     p.add_argument("--transparent", action="store_true", help="write an RGBA PNG without background")
     p.add_argument("--stats", action="store_true", help="print the work counters as JSON")
 
@@ -46,6 +61,7 @@ def build_parser():
                           description="Render a built-in deterministic perturbed tet mesh (about 200 K tets).")
     demo.add_argument("--tets", type=int, default=200_000, help="approximate number of tets (default 200000)")
     _add_view_options(demo)
+    demo.set_defaults(background=(0.05, 0.05, 0.08))
     demo.set_defaults(output="demo.png")
     render = sub.add_parser("render", help="render an .npz mesh file",
                             description="Render a mesh stored in hybridvr's .npz layout (see hybridvr.npz).")
@@ -103,21 +119,24 @@ def _run(args):
         mesh = UnstructuredMesh(data["points"], {"tetra": data["tetra"]}, point_data=data["point_data"],
                                 cell_data=data["cell_data"])
         field, opacity_field = "density", None
-        tf = TransferFunction(colormap=args.colormap or "inferno", opacity=[(0.0, 0.0), (0.25, 0.05), (1.0, 0.9)])
+        tf = TransferFunction(colormap=args.colormap or "turbo", range=(0.0, 0.8), opacity=DEMO_OPACITY)
     else:
         from .npz import load_npz
 
         mesh = load_npz(args.file)
         field, opacity_field = args.field, args.opacity_field
         tf = TransferFunction(colormap=args.colormap or "viridis")
+    camera = _camera(args, mesh.bounds)
+    if args.command == "demo" and args.camera == "outside" and args.zoom == 1.0:
+        camera.zoom(1.3)  # the demo's blobs fill the frame better
     output = args.output or "render.png"
     check_output_path(output)
     width, height = args.size
     with _progress(f"rendering {width}x{height}x{args.samples}") as progress:
-        result = render(mesh, field, opacity_field=opacity_field, camera=_camera(args, mesh.bounds),
+        result = render(mesh, field, opacity_field=opacity_field, camera=camera,
                         transfer_function=tf, width=width, height=height, samples=args.samples,
                         small_elements=args.small_elements, large_element_samples=args.large_element_samples,
-                        threads=args.threads, progress=progress)
+                        background=args.background, threads=args.threads, progress=progress)
     result.save(output, transparent=args.transparent)
     if args.stats:
         print(json.dumps(result.stats, indent=2))

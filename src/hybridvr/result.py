@@ -34,6 +34,12 @@ def check_output_path(path, *, overwrite=True):
     return path
 
 
+def _default_file_mode():
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def write_atomically(path, data: bytes):
     """Write `data` to `path` through a temporary file and a rename, so a crash never
     leaves a half-written file and an existing file is replaced only on success."""
@@ -42,6 +48,8 @@ def write_atomically(path, data: bytes):
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        # mkstemp makes the file private (0600); give it the mode a plain open() would.
+        os.chmod(tmp, _default_file_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -1,0 +1,90 @@
+"""The hybridvr command: demo, render of the .npz layout, and one-line errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from hybridvr import UnstructuredMesh
+from hybridvr.cli import main
+from hybridvr.demo import demo_tets
+from hybridvr.npz import load_npz, save_npz
+
+
+@pytest.fixture
+def mesh_file(tmp_path):
+    d = demo_tets(n=6)
+    mesh = UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"], cell_data=d["cell_data"])
+    path = tmp_path / "mesh.npz"
+    save_npz(path, mesh)
+    return path
+
+
+def test_demo_writes_a_png(tmp_path, capsys):
+    out = tmp_path / "demo.png"
+    assert main(["demo", "--tets", "3000", "--size", "40x30", "--samples", "32", "-o", str(out), "--stats"]) == 0
+    with Image.open(out) as image:
+        assert image.size == (40, 30) and image.mode == "RGB"
+        assert np.asarray(image).max() > 0
+    stats = json.loads(capsys.readouterr().out)
+    assert stats["samples_stage1"] + stats["samples_stage3"] > 0
+
+
+def test_demo_inside_camera_and_transparent(tmp_path):
+    out = tmp_path / "inside.png"
+    assert main(["demo", "--tets", "3000", "--size", "32x32", "--samples", "24", "--camera", "inside",
+                 "--transparent", "-o", str(out)]) == 0
+    with Image.open(out) as image:
+        assert image.mode == "RGBA"
+
+
+def test_render_npz_round_trip(mesh_file, tmp_path):
+    mesh = load_npz(mesh_file)
+    assert mesh.num_cells == 6 * 5**3 and set(mesh.point_data) == {"density"} and set(mesh.cell_data) == {"region"}
+    out = tmp_path / "r.npy"
+    assert main(["render", str(mesh_file), "--field", "region", "--size", "24x20", "--samples", "16",
+                 "--azimuth", "30", "--elevation", "10", "--zoom", "1.5", "-o", str(out)]) == 0
+    rgba = np.load(out)
+    assert rgba.shape == (20, 24, 4) and rgba[..., 3].max() > 0
+
+
+def test_camera_json(mesh_file, tmp_path):
+    from hybridvr import Camera
+
+    camera_file = tmp_path / "camera.json"
+    camera_file.write_text(json.dumps(Camera((4, 0, 0), (0, 0, 0)).to_dict()))
+    assert main(["render", str(mesh_file), "--camera", str(camera_file), "--size", "16x16", "--samples", "8",
+                 "-o", str(tmp_path / "c.png")]) == 0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["render", "missing.npz"], "missing.npz: no such file"),
+    (["render", "{mesh}", "--field", "nope"], "field 'nope' not found"),
+    (["render", "{mesh}", "-o", "/no/such/folder/x.png"], "folder /no/such/folder does not exist"),
+    (["render", "{mesh}", "--samples", "0"], "samples = 0"),
+    (["render", "{mesh}", "--size", "0x10"], "width = 0"),
+    (["render", "{mesh}", "--zoom", "-1"], "factor"),
+    (["render", "{mesh}", "--camera", "nowhere.json"], "--camera nowhere.json"),
+])
+def test_errors_print_one_line_and_exit_nonzero(argv, message, mesh_file, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv = [a.replace("{mesh}", str(mesh_file)) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hybridvr: error:") and message in err[0], err
+
+
+def test_bad_file_content_is_a_read_error(tmp_path, capsys):
+    bad = tmp_path / "bad.npz"
+    bad.write_text("not a zip")
+    assert main(["render", str(bad)]) == 2
+    assert "not a readable .npz archive" in capsys.readouterr().err
+
+
+def test_entry_point_help():
+    result = subprocess.run([sys.executable, "-m", "hybridvr.cli", "demo", "--help"], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 0 and "--samples" in result.stdout
