@@ -208,6 +208,33 @@ class UnstructuredMesh:
         self._set_fields(point_data, cell_data, block_sizes=None)
         return self
 
+    @classmethod
+    def from_meshio(cls, mesh):
+        """Build from a ``meshio.Mesh``, keeping its cell order (blocks concatenated).
+
+        Blocks of other cell types (lines, triangles, quadratic cells) are rejected with
+        InvalidMeshError naming the block; point and cell data are taken as they are.
+
+        Examples
+        --------
+        >>> import meshio, numpy as np, hybridvr
+        >>> m = meshio.Mesh(np.eye(4, 3), [("tetra", [[0, 1, 2, 3]])], cell_data={"id": [[7.0]]})
+        >>> hybridvr.UnstructuredMesh.from_meshio(m).cell_data["id"].tolist()
+        [7.0]
+        """
+        blocks = list(mesh.cells)
+        for i, block in enumerate(blocks):
+            if block.type not in CELL_BLOCKS:
+                raise InvalidMeshError(f"cells[{i}]: block of type {block.type!r} is not one of {', '.join(CELL_BLOCKS)}",
+                                       array="cells", index=i, value=block.type)
+        connectivity = np.concatenate([np.asarray(b.data, dtype=np.int64).ravel() for b in blocks])
+        types = np.concatenate([np.full(len(b.data), CELL_BLOCKS[b.type][0], dtype=np.uint8) for b in blocks])
+        sizes = np.concatenate([np.full(len(b.data), CELL_BLOCKS[b.type][1], dtype=np.int64) for b in blocks])
+        offsets = np.concatenate([[0], np.cumsum(sizes)])
+        cell_data = {name: np.concatenate([np.asarray(v) for v in values]) for name, values in mesh.cell_data.items()}
+        return cls.from_vtk(mesh.points, connectivity, offsets, types, point_data=dict(mesh.point_data),
+                            cell_data=cell_data)
+
     def _set_topology(self, connectivity, cell_types, offsets=None):
         self.connectivity = connectivity
         self.cell_types = cell_types
