@@ -407,6 +407,11 @@ void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps)
   for (int region = 0; region < num_regions; ++region) {
     const int rx0 = (region % regions_x) * region_px, ry0 = (region / regions_x) * region_px;
+    // Front to back, so the bricks being written stay in cache (the order cannot change
+    // the result: values do not depend on it and overlaps are resolved by value).
+    std::sort(binned.begin() + start[region], binned.begin() + start[region + 1], [&](int64_t a, int64_t b) {
+      return fps[a].d0 != fps[b].d0 ? fps[a].d0 < fps[b].d0 : a < b;
+    });
     for (int64_t k = start[region]; k < start[region + 1]; ++k) {
       const int64_t i = binned[k];
       const Footprint& fp = fps[i];

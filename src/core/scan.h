@@ -7,6 +7,7 @@
 #pragma once
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace hybridvr {
 
@@ -101,12 +102,23 @@ inline void scan_polygon_spans(const double (*poly)[2], int n, const PixelRect& 
     min_y = std::min(min_y, p[1]), max_y = std::max(max_y, p[1]);
   }
   if (area2 == 0.0 || !std::isfinite(area2)) return;
-  const int x0 = std::max(rect.x0, int(std::ceil(min_x))), x1 = std::min(rect.x1, int(std::floor(max_x)));
-  const int y0 = std::max(rect.y0, int(std::ceil(min_y))), y1 = std::min(rect.y1, int(std::floor(max_y)));
+  // Clamped to the rectangle before converting, so far-off coordinates cannot overflow.
+  const int x0 = std::max(rect.x0, ceil_to_int(std::max(min_x, rect.x0 - 1.0)));
+  const int x1 = std::min(rect.x1, floor_to_int(std::min(max_x, rect.x1 + 1.0)));
+  const int y0 = std::max(rect.y0, ceil_to_int(std::max(min_y, rect.y0 - 1.0)));
+  const int y1 = std::min(rect.y1, floor_to_int(std::min(max_y, rect.y1 + 1.0)));
   if (x0 > x1 || y0 > y1) return;
   const double orientation = area2 > 0 ? 1.0 : -1.0;
   int y0_skip = 0, y1_skip = 0;
   detail::ScanEdge edges[4];
+  // Each non-horizontal edge bounds a row from one side at its crossing
+  // ax + (y - ay) dx / dy: e(x) falls with x when sign * dy > 0 (an upper bound). An
+  // edge that is not a lower (upper) bound, and the fourth slot of a triangle, get a
+  // neutral entry (-inf, +inf) so the row loop has no branches.
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double lower_ax[4] = {-kInf, -kInf, -kInf, -kInf}, upper_ax[4] = {kInf, kInf, kInf, kInf};
+  double lower_ay[4] = {0, 0, 0, 0}, upper_ay[4] = {0, 0, 0, 0};
+  double lower_slope[4] = {0, 0, 0, 0}, upper_slope[4] = {0, 0, 0, 0};
   for (int i = 0; i < n; ++i) {
     const double* p = poly[i];
     const double* q = poly[(i + 1) % n];
@@ -122,26 +134,17 @@ inline void scan_polygon_spans(const double (*poly)[2], int n, const PixelRect& 
     // A zero-length edge (a vertex lying in the slice plane, reached by two edges)
     // constrains nothing.
     e.owns_zero = (e.dx == 0.0 && e.dy == 0.0) || e.sign * nudge > 0.0;
-  }
-  // Each non-horizontal edge bounds a row from one side at its crossing
-  // ax + (y - ay) dx / dy: e(x) falls with x when sign * dy > 0 (an upper bound).
-  double lower_ax[4], lower_ay[4], lower_slope[4], upper_ax[4], upper_ay[4], upper_slope[4];
-  int num_lower = 0, num_upper = 0;
-  for (int i = 0; i < n; ++i) {
-    const detail::ScanEdge& e = edges[i];
     if (e.dy == 0.0) {
       // A horizontal edge is the polygon's top or bottom: it only decides the row it
       // lies on, by the tie rule.
-      if (e.ay == std::floor(e.ay) && !e.owns_zero && e.dx != 0.0) {
-        if (int(e.ay) == y0) ++y0_skip;
-        if (int(e.ay) == y1) ++y1_skip;
+      if (e.ay == double(floor_to_int(std::max(-1e9, std::min(1e9, e.ay)))) && !e.owns_zero && e.dx != 0.0) {
+        if (e.ay == y0) ++y0_skip;
+        if (e.ay == y1) ++y1_skip;
       }
-      continue;
-    }
-    if (e.sign * e.dy > 0.0) {
-      upper_ax[num_upper] = e.ax, upper_ay[num_upper] = e.ay, upper_slope[num_upper++] = e.dx / e.dy;
+    } else if (e.sign * e.dy > 0.0) {
+      upper_ax[i] = e.ax, upper_ay[i] = e.ay, upper_slope[i] = e.dx / e.dy;
     } else {
-      lower_ax[num_lower] = e.ax, lower_ay[num_lower] = e.ay, lower_slope[num_lower++] = e.dx / e.dy;
+      lower_ax[i] = e.ax, lower_ay[i] = e.ay, lower_slope[i] = e.dx / e.dy;
     }
   }
   const int first_row = y0 + (y0_skip > 0), last_row = y1 - (y1_skip > 0);
@@ -150,10 +153,15 @@ inline void scan_polygon_spans(const double (*poly)[2], int n, const PixelRect& 
   constexpr double kSnap = 1e-6;
   const double lo_limit = x0 - 2.0, hi_limit = x1 + 2.0;
   for (int y = first_row; y <= last_row; ++y) {
-    double lo = x0, hi = x1;
-    for (int i = 0; i < num_lower; ++i) lo = std::max(lo, lower_ax[i] + (y - lower_ay[i]) * lower_slope[i]);
-    for (int i = 0; i < num_upper; ++i) hi = std::min(hi, upper_ax[i] + (y - upper_ay[i]) * upper_slope[i]);
-    lo = std::min(lo, hi_limit), hi = std::max(hi, lo_limit);  // keeps int conversion in range
+    // Only the edges bound the run (the box would make every row's end an integer
+    // and force the exact test).
+    double lo = -kInf, hi = kInf;
+    for (int i = 0; i < 4; ++i) {
+      lo = std::max(lo, lower_ax[i] + (y - lower_ay[i]) * lower_slope[i]);
+      hi = std::min(hi, upper_ax[i] + (y - upper_ay[i]) * upper_slope[i]);
+    }
+    // Keeps the int conversion in range; a convex polygon's bounds lie in its box anyway.
+    lo = std::min(std::max(lo, lo_limit), hi_limit), hi = std::min(std::max(hi, lo_limit), hi_limit);
     int first = ceil_to_int(lo), last = floor_to_int(hi);
     const double lo_round = floor_to_int(lo + 0.5), hi_round = floor_to_int(hi + 0.5);
     const bool settle_first = std::fabs(lo - lo_round) < kSnap * (1.0 + std::fabs(lo));
