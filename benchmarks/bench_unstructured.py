@@ -68,8 +68,20 @@ def log(*parts):
 
 
 def peak_rss_mb():
-    """Peak resident set of this process in MiB (Linux reports ru_maxrss in KiB)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    """Peak resident set of this process in MiB.
+
+    VmHWM from /proc/self/status: the high-water mark of this program's own
+    memory.  ``getrusage(RUSAGE_SELF).ru_maxrss`` is not used where VmHWM
+    exists, because Linux carries it across fork + exec: a worker would report
+    at least its parent's RSS at the fork.
+    """
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0  # kB
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
 def write_json(path, data):
@@ -80,6 +92,7 @@ def write_json(path, data):
     with os.fdopen(fd, "w") as f:
         json.dump(data, f, indent=1)
         f.write("\n")
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 
@@ -91,6 +104,7 @@ def save_png(path, rgb):
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     Image.fromarray(np.ascontiguousarray(rgb), mode="RGB").save(tmp, format="PNG")
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 
@@ -101,10 +115,18 @@ def cache_path(cache, target):
 
 
 def ensure_mesh(cache, target):
-    """The cached ``demo_tets(target_tets=target)`` arrays; built (once) if missing."""
+    """The cached ``demo_tets(target_tets=target)`` arrays; built (once, in a
+    subprocess, so this process stays small) if missing."""
     path = cache_path(cache, target)
-    if path.exists():
-        return path
+    if not path.exists():
+        subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", "mesh",
+                        "--spec", json.dumps({"cache": str(cache), "target": target})], check=True)
+    return path
+
+
+def worker_mesh(spec):
+    path = cache_path(spec["cache"], spec["target"])
+    target = spec["target"]
     from hybridvr.demo import demo_tets
 
     log(f"building demo_tets(target_tets={target}) -> {path}")
@@ -117,8 +139,6 @@ def ensure_mesh(cache, target):
              build_seconds=seconds)
     os.replace(tmp, path)
     log(f"  {len(d['tetra']):,} tets, {len(d['points']):,} points in {seconds:.1f} s")
-    del d
-    return path
 
 
 def mesh_info(path):
@@ -356,7 +376,9 @@ def run_worker(argv, spec, timeout, env=None, python=None):
         os.killpg(proc.pid, signal.SIGKILL)  # the worker's own process group only
         output, _ = proc.communicate()
     wall = time.perf_counter() - t0
+    load_after = round(os.getloadavg()[0], 2)
     data = json.loads(result.read_text()) if result.exists() else {}
+    data["load_after"] = load_after
     data.setdefault("ok", False)
     data["worker_wall_seconds"] = wall
     data["returncode"] = proc.returncode
@@ -550,13 +572,14 @@ def main(argv=None):
     p.add_argument("--load-threshold", type=float, default=0.5,
                    help="wait until the 1-minute load average is below this (0.5)")
     p.add_argument("--load-wait", type=float, default=600, help="longest wait for quiet, s (600)")
-    p.add_argument("--worker", choices=["hybridvr", "vtk"], help=argparse.SUPPRESS)
-    p.add_argument("--spec", type=Path, help=argparse.SUPPRESS)
+    p.add_argument("--worker", choices=["hybridvr", "vtk", "mesh"], help=argparse.SUPPRESS)
+    p.add_argument("--spec", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
 
     if args.worker:
-        spec = json.loads(args.spec.read_text())
-        (worker_hybridvr if args.worker == "hybridvr" else worker_vtk)(spec)
+        spec = json.loads(args.spec if args.spec.lstrip().startswith("{")
+                          else Path(args.spec).read_text())
+        {"hybridvr": worker_hybridvr, "vtk": worker_vtk, "mesh": worker_mesh}[args.worker](spec)
         return 0
 
     images = args.images or args.json.parent
@@ -617,15 +640,18 @@ def main(argv=None):
                     r = run_worker("vtk", spec, args.vtk_timeout, env=vtk_env, python=vtk_python)
                     if r.get("renders"):
                         r["ok"] = True
-                        if hybrid and hybrid.get("seconds"):
-                            r["ratio"] = r["seconds"] / hybrid["seconds"]
                         if png.exists() and hybrid:
                             vtk_image = load_png(png)
                             r["psnr"], r["mean_abs_diff"] = psnr(
                                 vtk_image, load_png(images / f"unstructured_{tag}_hybridvr.png"))
                             r["image_empty"] = bool(vtk_image.max() == 0)
-                            if r["image_empty"]:
-                                note = (note + "; " if note else "") + "VTK image is empty (all black)"
+                        if hybrid and hybrid.get("seconds"):
+                            r["ratio_against_tets"] = hybrid["tets"]
+                            if r.get("image_empty"):  # no picture, no comparison
+                                note = ((note + "; " if note else "")
+                                        + "VTK image is empty (all black): no ratio")
+                            else:
+                                r["ratio"] = r["seconds"] / hybrid["seconds"]
             r.pop("scene", None) if renderer != "hybridvr" else None
             r.update({**base, "renderer": renderer, "note": note, "load": load,
                       "png": str(png) if png.exists() else None})

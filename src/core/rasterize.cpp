@@ -7,7 +7,7 @@
 #include <limits>
 
 #include "cells/geometry.h"
-#include "scan.h"
+#include "column.h"
 
 namespace hybridvr {
 namespace {
@@ -136,159 +136,105 @@ struct Interpolator {
     }
   }
 
-  /// Row-wise evaluation along a span of slice z, row py: at(x) then gives the values at
-  /// camera point ((x - cx) * inv_kx, py, z). For tets the values are an affine function
-  /// of x, computed from x directly (never accumulated), so they do not depend on where
-  /// a span was clipped.
-  void begin_row(double py, double z, double inv_kx, double cx) {
-    row_py = py, row_z = z, row_inv_kx = inv_kx, row_cx = cx;
-    if constexpr (Shape::num_nodes == 4) {
-      for (int c = 0; c < el.channels; ++c) {
-        if (!el.per_node[c]) {
-          row_base[c] = el.constant[c], row_slope[c] = 0.0;
-          continue;
-        }
-        const double* g = gradient[c];
-        row_slope[c] = g[0] * inv_kx;
-        row_base[c] = el.nodal[c][0] + g[1] * (py - el.cam[0][1]) + g[2] * (z - el.cam[0][2]) -
-                      g[0] * (cx * inv_kx + el.cam[0][0]);
-      }
-    }
-  }
-  void at(int x, float* out) {
-    if constexpr (Shape::num_nodes == 4) {
-      for (int c = 0; c < el.channels; ++c)
-        out[c] = to_stored(clamp_to(row_base[c] + row_slope[c] * x, el.lo[c], el.hi[c]));
-    } else {
-      const double p[3] = {(x - row_cx) * row_inv_kx, row_py, row_z};
-      evaluate(p, out);
-    }
-  }
-  double row_py = 0, row_z = 0, row_inv_kx = 0, row_cx = 0;
-  double row_base[kMaxChannels], row_slope[kMaxChannels];
-
   const double (&nodes() const)[Shape::num_nodes][3] {
     return reinterpret_cast<const double(&)[Shape::num_nodes][3]>(el.cam);
   }
 };
 
-/// Slices [lo, hi] whose plane the depth interval [zmin, zmax) can reach, within [d0, d1].
-inline void slice_range(const Frame& frame, double zmin, double zmax, int d0, int d1, int& lo, int& hi) {
-  lo = std::max(d0, int(std::ceil(frame.depth_of(zmin))) - 1);
-  hi = std::min(d1, int(std::floor(frame.depth_of(zmax))) + 1);
-}
-
-/// Writes the values of element `el` at samples (first..last, y, s) of slice depth z.
+/// Writes element values at the samples of a run (s_first..s_last) of column (w, h).
 template <class Shape>
-struct SpanWriter {
-  const Frame& frame;
+struct RunWriter {
+  const ColumnSpace& space;
   SampleStore& store;
   Interpolator<Shape>& interp;
   int channels;
   int64_t written = 0, overlaps = 0;
 
-  void operator()(int s, double z, int y, int first, int last) {
-    const double inv_kx = 1.0 / frame.x_scale(z), inv_ky = 1.0 / frame.y_scale(z);
-    interp.begin_row((y - frame.y_offset()) * inv_ky, z, inv_kx, frame.x_offset());
-    const int chunk = s / kChunkDepth;
-    const int row_offset = ((s % kChunkDepth) * kTileSize + y % kTileSize) * kTileSize;
-    // A span may cross brick columns; each brick is touched once per span piece.
-    for (int x = first; x <= last;) {
-      const int piece_end = std::min(last, (x / kTileSize) * kTileSize + kTileSize - 1);
-      float* brick = store.touch_brick(store.tile_of(x, y), chunk);
-      for (; x <= piece_end; ++x) {
+  void operator()(int w, int h, int s_first, int s_last) {
+    const int tile = store.tile_of(w, h);
+    const int in_slice = (h % kTileSize) * kTileSize + w % kTileSize;
+    // A run may cross bricks in depth; each brick is touched once per piece.
+    for (int s = s_first; s <= s_last;) {
+      const int chunk = s / kChunkDepth;
+      const int piece_end = std::min(s_last, chunk * kChunkDepth + kChunkDepth - 1);
+      float* brick = store.touch_brick(tile, chunk);
+      for (; s <= piece_end; ++s) {
+        double p[3];
+        space.sample_point(w, h, s, p);
         float values[kMaxChannels];
-        interp.at(x, values);
-        if (store_sample(brick, row_offset + x % kTileSize, channels, values)) ++written;
+        interp.evaluate(p, values);
+        if (store_sample(brick, (s % kChunkDepth) * kTileSize * kTileSize + in_slice, channels, values)) ++written;
         else ++overlaps;
       }
     }
   }
 };
 
-/// Slice polygon of sub-tet `t` at slice s, projected to screen space; returns its size.
 template <class Shape>
-int projected_slice(const LoadedElement<Shape>& el, const SubTet& t, const Frame& frame, double z, double (&poly)[4][2]) {
-  double v[4][3];
-  for (int i = 0; i < 4; ++i)
-    for (int k = 0; k < 3; ++k) v[i][k] = el.cam[t.v[i]][k];
-  const int n = slice_tet(v, z, poly);
-  const double kx = frame.x_scale(z), ky = frame.y_scale(z), cx = frame.x_offset(), cy = frame.y_offset();
-  for (int i = 0; i < n; ++i) poly[i][0] = poly[i][0] * kx + cx, poly[i][1] = poly[i][1] * ky + cy;
-  return n;
+void corners_of(const LoadedElement<Shape>& el, const SubTet& t, const double* (&v)[4]) {
+  for (int i = 0; i < 4; ++i) v[i] = el.cam[t.v[i]];
 }
 
-template <class Shape>
-void depth_extent(const LoadedElement<Shape>& el, const SubTet* tets, int count, double& zmin, double& zmax) {
-  zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
-  for (int t = 0; t < count; ++t)
-    for (int i = 0; i < 4; ++i) zmin = std::min(zmin, el.cam[tets[t].v[i]][2]), zmax = std::max(zmax, el.cam[tets[t].v[i]][2]);
-}
-
-/// An element no apex sees every face of from inside (strongly warped): per slice, the
-/// signed cone polygons are summed in a small cover buffer and the points with a
-/// nonzero winding number are written.
+/// An element no apex sees every face of from inside (strongly warped): per column, the
+/// runs of its signed cones are summed and the samples with a nonzero winding number
+/// are written.
 template <class Shape>
 void rasterize_signed(const LoadedElement<Shape>& el, const ElementTets& geometry, const Frame& frame,
-                      const Footprint& fp, const PixelRect& rect, SpanWriter<Shape>& write) {
-  double zmin, zmax;
-  depth_extent(el, geometry.tets, geometry.count, zmin, zmax);
-  int s_lo, s_hi;
-  slice_range(frame, zmin, zmax, fp.d0, fp.d1, s_lo, s_hi);
+                      const ColumnSpace& space, const Footprint& fp, const PixelRect& rect, RunWriter<Shape>& write) {
   static thread_local std::vector<int8_t> cover;
-  const int width = rect.x1 - rect.x0 + 1;
-  cover.assign(size_t(width) * (rect.y1 - rect.y0 + 1), 0);
-  for (int s = s_lo; s <= s_hi; ++s) {
-    const double z = frame.slice_z(s);
-    int y_min = rect.y1 + 1, y_max = rect.y0 - 1;
-    for (int t = 0; t < geometry.count; ++t) {
-      double poly[4][2];
-      const int n = projected_slice(el, geometry.tets[t], frame, z, poly);
-      if (n == 0) continue;
-      scan_polygon_spans(poly, n, rect, [&](int y, int first, int last) {
-        int8_t* row = cover.data() + size_t(y - rect.y0) * width - rect.x0;
-        for (int x = first; x <= last; ++x) row[x] += geometry.sign[t];
-        y_min = std::min(y_min, y), y_max = std::max(y_max, y);
-      });
-    }
-    for (int y = y_min; y <= y_max; ++y) {
-      int8_t* row = cover.data() + size_t(y - rect.y0) * width - rect.x0;
-      for (int x = rect.x0; x <= rect.x1; ++x) {
-        if (!row[x]) continue;
-        int last = x;
-        while (last < rect.x1 && row[last + 1]) ++last;
-        write(s, z, y, x, last);
-        for (int k = x; k <= last; ++k) row[k] = 0;
-        x = last;
-      }
-    }
+  cover.assign(size_t(fp.d1 - fp.d0 + 1), 0);
+  std::vector<OwnershipTet> tets;
+  std::vector<PixelRect> boxes;
+  std::vector<int8_t> signs;
+  for (int t = 0; t < geometry.count; ++t) {
+    const double* v[4];
+    corners_of(el, geometry.tets[t], v);
+    OwnershipTet tet(v, space.y_nudge);
+    if (!tet.valid) continue;
+    tets.push_back(tet), boxes.push_back(column_box(v, frame, rect)), signs.push_back(geometry.sign[t]);
   }
+  for (int h = rect.y0; h <= rect.y1; ++h)
+    for (int w = rect.x0; w <= rect.x1; ++w) {
+      int lo = fp.d1 + 1, hi = fp.d0 - 1;
+      for (size_t t = 0; t < tets.size(); ++t) {
+        const PixelRect& b = boxes[t];
+        if (w < b.x0 || w > b.x1 || h < b.y0 || h > b.y1) continue;
+        column_runs(tets[t], space, ColumnRow(tets[t], space, h), w, h, fp.d0, fp.d1, [&](int first, int last) {
+          for (int s = first; s <= last; ++s) cover[s - fp.d0] += signs[t];
+          lo = std::min(lo, first), hi = std::max(hi, last);
+        });
+      }
+      for (int s = lo; s <= hi; ++s) {
+        if (!cover[s - fp.d0]) continue;
+        int end = s;
+        while (end < hi && cover[end + 1 - fp.d0]) ++end;
+        write(w, h, s, end);
+        s = end;
+      }
+      for (int s = lo; s <= hi; ++s) cover[s - fp.d0] = 0;
+    }
 }
 
 /// The per-element kernel: writes the samples element e owns inside `rect` (a region a
 /// single thread owns). Returns the number of samples newly filled.
 template <class Shape>
-int64_t rasterize_element(const MeshView& mesh, const Frame& frame, int64_t e, const Footprint& fp,
-                          const PixelRect& rect, SampleStore& store, int64_t& overlaps) {
+int64_t rasterize_element(const MeshView& mesh, const Frame& frame, const ColumnSpace& space, int64_t e,
+                          const Footprint& fp, const PixelRect& rect, SampleStore& store, int64_t& overlaps) {
   const LoadedElement<Shape> el(mesh, e);
   ElementTets geometry;
   build_element_tets<Shape>(el.world, el.world_diag, geometry);
   Interpolator<Shape> interp(el);
-  SpanWriter<Shape> write{frame, store, interp, el.channels};
+  RunWriter<Shape> write{space, store, interp, el.channels};
   if (!geometry.signs_agree) {
-    rasterize_signed(el, geometry, frame, fp, rect, write);
+    rasterize_signed(el, geometry, frame, space, fp, rect, write);
   } else {
     for (int t = 0; t < geometry.count; ++t) {
-      double zmin, zmax;
-      depth_extent(el, &geometry.tets[t], 1, zmin, zmax);
-      int s_lo, s_hi;
-      slice_range(frame, zmin, zmax, fp.d0, fp.d1, s_lo, s_hi);
-      for (int s = s_lo; s <= s_hi; ++s) {
-        const double z = frame.slice_z(s);
-        double poly[4][2];
-        const int n = projected_slice(el, geometry.tets[t], frame, z, poly);
-        if (n) scan_polygon_spans(poly, n, rect, [&](int y, int first, int last) { write(s, z, y, first, last); });
-      }
+      const double* v[4];
+      corners_of(el, geometry.tets[t], v);
+      const OwnershipTet tet(v, space.y_nudge);
+      if (!tet.valid) continue;
+      tet_runs(tet, space, column_box(v, frame, rect), fp.d0, fp.d1,
+               [&](int w, int h, int first, int last) { write(w, h, first, last); });
     }
   }
   overlaps += write.overlaps;
@@ -403,6 +349,7 @@ void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector
   std::vector<int64_t> fill(start.begin(), start.end() - 1);
   for (size_t i = 0; i < elements.size(); ++i) for_each_region(fps[i], [&](int r) { binned[fill[r]++] = int64_t(i); });
 
+  const ColumnSpace space = column_space(frame);
   int64_t written = 0, overlaps = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps)
   for (int region = 0; region < num_regions; ++region) {
@@ -419,7 +366,7 @@ void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector
                            std::min(fp.y1, ry0 + region_px - 1)};
       int64_t n = 0;
       dispatch_cell_type(mesh.cell_types[elements[i]], [&](auto shape) {
-        n = rasterize_element<decltype(shape)>(mesh, frame, elements[i], fp, rect, store, overlaps);
+        n = rasterize_element<decltype(shape)>(mesh, frame, space, elements[i], fp, rect, store, overlaps);
       });
       written += n;
       if (n && wrote) __atomic_store_n(&(*wrote)[i], uint8_t(1), __ATOMIC_RELAXED);
@@ -504,15 +451,24 @@ std::vector<uint8_t> rasterize_stage3(const MeshView& mesh, const Frame& frame, 
 }
 
 std::vector<int32_t> rasterize_screen_tet(const double (&v)[4][3]) {
+  // Screen space as its own column space: rays along D through integer (X, Y), slices at
+  // integer D, and screen Y as the second axis without a flip.
+  ColumnSpace space;
+  space.perspective = false;
+  space.y_nudge = 1.0;
+  const double* corners[4] = {v[0], v[1], v[2], v[3]};
+  const OwnershipTet tet(corners, space.y_nudge);
   std::vector<int32_t> out;
-  double zmin = v[0][2], zmax = v[0][2];
-  for (int i = 1; i < 4; ++i) zmin = std::min(zmin, v[i][2]), zmax = std::max(zmax, v[i][2]);
-  const PixelRect everywhere{-(1 << 30), 1 << 30, -(1 << 30), 1 << 30};
-  for (int d = int(std::ceil(zmin)) - 1; d <= int(std::floor(zmax)) + 1; ++d) {
-    double poly[4][2];
-    const int n = slice_tet(v, double(d), poly);
-    if (n) scan_polygon(poly, n, everywhere, [&](int x, int y) { out.insert(out.end(), {x, y, d}); });
+  if (!tet.valid) return out;
+  double lo[3], hi[3];
+  for (int k = 0; k < 3; ++k) {
+    lo[k] = std::min({v[0][k], v[1][k], v[2][k], v[3][k]});
+    hi[k] = std::max({v[0][k], v[1][k], v[2][k], v[3][k]});
   }
+  const PixelRect box{int(std::ceil(lo[0])), int(std::floor(hi[0])), int(std::ceil(lo[1])), int(std::floor(hi[1]))};
+  tet_runs(tet, space, box, int(std::ceil(lo[2])), int(std::floor(hi[2])), [&](int w, int h, int first, int last) {
+    for (int d = first; d <= last; ++d) out.insert(out.end(), {w, h, d});
+  });
   return out;
 }
 

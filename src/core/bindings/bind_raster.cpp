@@ -6,6 +6,8 @@
 #include <string>
 
 #include "common.h"
+#include "cells/geometry.h"
+#include "exact.h"
 #include "rasterize.h"
 
 namespace hybridvr::bindings {
@@ -133,6 +135,11 @@ nb::ndarray<nb::numpy, int32_t> screen_tet(const CArray<double, nb::shape<4, 3>>
   return to_numpy(std::move(out), {n, 3});
 }
 
+int orient3d_sign(const CArray<double, nb::shape<4, 3>>& points) {
+  const double* p = points.data();
+  return exact::orient3d_sign(p, p + 3, p + 6, p + 9, tet_volume6(p, p + 3, p + 6, p + 9));
+}
+
 }  // namespace
 
 void bind_raster(nb::module_& m) {
@@ -150,6 +157,8 @@ void bind_raster(nb::module_& m) {
   m.def("add_nearest_candidates", &nearest, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("opacity_channel"), nb::arg("first_global_id"),
         "Adds nearest-rule candidates for `elements` (elements that contain no sample).");
+  m.def("orient3d_sign", &orient3d_sign, nb::arg("points"),
+        "Exact sign of (b - a) . ((c - a) x (d - a)) for points (4, 3) = a, b, c, d (test hook).");
   m.def("rasterize_screen_tet", &screen_tet, nb::arg("vertices"),
         "Lattice points (K, 3) int32 (x, y, d) owned by a tetrahedron given in screen space.");
 }

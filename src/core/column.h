@@ -1,0 +1,228 @@
+// Which lattice points a tetrahedron owns, found column by column (DESIGN "Which element
+// writes a sample").
+//
+// A sample (w, h, s) sits at the camera-space point p(w, h, s) on the ray of pixel (w, h)
+// at depth z_s. It belongs to tetrahedron T when it lies strictly inside all four face
+// planes, each evaluated as orient(a, b, c, p) with the face's corners in lexicographic
+// order, so two tetrahedra sharing a face compute bit-identical values of opposite sign.
+// A sample exactly on a face belongs to the side a point nudged by (+eps, +eps^2, +eps^3)
+// in screen (X, Y, D) falls into: the top-left rule inside a slice, and the far side in
+// depth for a face lying in a slice plane. Every sample inside a watertight mesh is
+// therefore owned exactly once.
+//
+// Testing every sample would be slow, so along each column the face planes are crossed
+// analytically (orient is linear along a ray); only samples within kSettle of a crossing,
+// or columns nearly parallel to a face, are decided by the exact test.
+#pragma once
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "cells/geometry.h"
+#include "exact.h"
+#include "frame.h"
+
+namespace hybridvr {
+
+/// Inclusive rectangle of pixel indices.
+struct PixelRect {
+  int x0, x1, y0, y1;
+  bool empty() const { return x0 > x1 || y0 > y1; }
+};
+
+/// floor and ceil for values well inside the int range (callers clamp first).
+inline int floor_to_int(double x) {
+  const int i = int(x);
+  return i - (double(i) > x);
+}
+inline int ceil_to_int(double x) {
+  const int i = int(x);
+  return i + (double(i) < x);
+}
+
+/// Lattice columns as camera-space rays: sample (w, h, s) is at
+/// (ax(w) z_s, ay(h) z_s, z_s) under perspective, (ax(w), ay(h), z_s) under parallel.
+struct ColumnSpace {
+  bool perspective = true;
+  double ax_scale = 1, ax_offset = 0, ay_scale = 1, ay_offset = 0;
+  double z_first = 0, dz = 1;  // slice s at z_first + s * dz
+  double y_nudge = -1;         // camera y of a +Y screen step: -1 (screen Y points down)
+
+  double ax(int w) const { return (w - ax_offset) * ax_scale; }
+  double ay(int h) const { return (h - ay_offset) * ay_scale; }
+  double slice_z(int s) const { return z_first + s * dz; }
+  double depth_of(double z) const { return (z - z_first) / dz; }
+  void sample_point(int w, int h, int s, double p[3]) const {
+    const double z = slice_z(s);
+    p[0] = perspective ? ax(w) * z : ax(w);
+    p[1] = perspective ? ay(h) * z : ay(h);
+    p[2] = z;
+  }
+};
+
+inline ColumnSpace column_space(const Frame& f) {
+  ColumnSpace c;
+  c.perspective = f.perspective;
+  const double half_height = f.perspective ? f.tan_half : f.parallel_scale;
+  c.ax_scale = 2.0 * half_height * f.aspect / f.width;
+  c.ax_offset = f.x_offset();
+  c.ay_scale = -2.0 * half_height / f.height;
+  c.ay_offset = f.y_offset();
+  c.z_first = f.near + 0.5 * f.dz;
+  c.dz = f.dz;
+  return c;
+}
+
+/// One tetrahedron prepared for the ownership test.
+struct OwnershipTet {
+  const double* corner[4][3];  // per face, its corners in lexicographic order
+  double normal[4][3];         // gradient of that face's orient with respect to p
+  double offset[4];            // orient(p) ~ normal . p + offset
+  double inward[4];            // +1 / -1: the sign orient has inside the tetrahedron
+  bool owns_zero[4];           // tie rule for a point exactly on the face
+  bool valid = false;
+
+  explicit OwnershipTet(const double* const (&v)[4], double y_nudge) {
+    static constexpr int faces[4][4] = {{1, 2, 3, 0}, {0, 2, 3, 1}, {0, 1, 3, 2}, {0, 1, 2, 3}};  // 3 corners + opposite
+    valid = true;
+    for (int f = 0; f < 4; ++f) {
+      const double* c[3] = {v[faces[f][0]], v[faces[f][1]], v[faces[f][2]]};
+      std::sort(c, c + 3, lex_less_world);
+      for (int k = 0; k < 3; ++k) corner[f][k] = c[k];
+      const double u[3] = {c[1][0] - c[0][0], c[1][1] - c[0][1], c[1][2] - c[0][2]};
+      const double w[3] = {c[2][0] - c[0][0], c[2][1] - c[0][1], c[2][2] - c[0][2]};
+      double* n = normal[f];
+      n[0] = u[1] * w[2] - u[2] * w[1], n[1] = u[2] * w[0] - u[0] * w[2], n[2] = u[0] * w[1] - u[1] * w[0];
+      offset[f] = -(n[0] * c[0][0] + n[1] * c[0][1] + n[2] * c[0][2]);
+      const int opposite = orient_sign(f, v[faces[f][3]]);
+      inward[f] = opposite > 0 ? 1.0 : -1.0;
+      valid &= opposite != 0;
+      // Leading term of orient(p + (eps, y_nudge eps^2, eps^3)) - orient(p): the first
+      // nonzero component of the face normal, its sign computed exactly.
+      int nudge = exact::orient2d_sign(c[0], c[1], c[2], 1, 2);
+      if (nudge == 0) nudge = int(y_nudge) * exact::orient2d_sign(c[0], c[1], c[2], 2, 0);
+      if (nudge == 0) nudge = exact::orient2d_sign(c[0], c[1], c[2], 0, 1);
+      owns_zero[f] = inward[f] * nudge > 0.0;
+    }
+  }
+  /// Exact sign of six times the signed volume of (face corners, p).
+  int orient_sign(int f, const double* p) const {
+    const double* const* c = corner[f];
+    return exact::orient3d_sign(c[0], c[1], c[2], p, tet_volume6(c[0], c[1], c[2], p));
+  }
+  bool owns(const double* p) const {
+    for (int f = 0; f < 4; ++f) {
+      const double e = inward[f] * orient_sign(f, p);
+      if (!(e > 0.0 || (e == 0.0 && owns_zero[f]))) return false;
+    }
+    return true;
+  }
+};
+
+/// The faces' orient along the columns of one row h: slope(w) * z + intercept(w), each
+/// affine in ax(w); `scale` bounds the terms of slope (for the conditioning test).
+struct ColumnRow {
+  double slope0[4], slope_ax[4], intercept0[4], intercept_ax[4], scale0[4], scale_ax[4];
+
+  ColumnRow(const OwnershipTet& tet, const ColumnSpace& space, int h) {
+    const double ay = space.ay(h);
+    for (int f = 0; f < 4; ++f) {
+      const double* n = tet.normal[f];
+      if (space.perspective) {  // p(z) = z (ax, ay, 1)
+        slope0[f] = n[1] * ay + n[2], slope_ax[f] = n[0];
+        intercept0[f] = tet.offset[f], intercept_ax[f] = 0.0;
+        scale0[f] = std::fabs(n[1] * ay) + std::fabs(n[2]), scale_ax[f] = std::fabs(n[0]);
+      } else {  // p(z) = (ax, ay, z)
+        slope0[f] = n[2], slope_ax[f] = 0.0;
+        intercept0[f] = n[1] * ay + tet.offset[f], intercept_ax[f] = n[0];
+        scale0[f] = std::fabs(n[0]) + std::fabs(n[1]) + std::fabs(n[2]), scale_ax[f] = 0.0;
+      }
+    }
+  }
+};
+
+/// Calls visit(s_first, s_last) for the runs of slices in [d0, d1] that `tet` owns in
+/// column (w, h) of `row`.
+template <class Visit>
+inline void column_runs(const OwnershipTet& tet, const ColumnSpace& space, const ColumnRow& row, int w, int h,
+                        int d0, int d1, Visit&& visit) {
+  constexpr double kSettle = 1e-6;    // slices: closer to a crossing than this is tested exactly
+  constexpr double kParallel = 1e-6;  // relative slope below which a face is crossed exactly
+  const double ax = space.ax(w), abs_ax = std::fabs(ax);
+  double z_lo = -std::numeric_limits<double>::infinity(), z_hi = -z_lo;
+  bool exact = false;
+  for (int f = 0; f < 4; ++f) {
+    const double slope = row.slope0[f] + row.slope_ax[f] * ax;
+    const double intercept = row.intercept0[f] + row.intercept_ax[f] * ax;
+    if (std::fabs(slope) <= kParallel * (row.scale0[f] + row.scale_ax[f] * abs_ax)) {
+      exact = true;  // nearly parallel to the ray: its crossing is ill-conditioned
+      continue;
+    }
+    const double z_cross = -intercept / slope;
+    if (tet.inward[f] * slope > 0.0) z_lo = std::max(z_lo, z_cross);
+    else z_hi = std::min(z_hi, z_cross);
+  }
+  const double raw_lo = space.depth_of(z_lo), raw_hi = space.depth_of(z_hi);
+  if (!(raw_lo <= raw_hi + kSettle) || raw_lo > d1 + 1.0 || raw_hi < d0 - 1.0) return;  // misses the column
+  // Clamped so the int conversion stays in range; a clamped end lies outside [d0, d1].
+  const double d_lo = std::max(d0 - 2.0, raw_lo), d_hi = std::min(d1 + 2.0, raw_hi);
+  auto owned = [&](int s) {
+    double p[3];
+    space.sample_point(w, h, s, p);
+    return tet.owns(p);
+  };
+  if (exact) {  // test each sample of the estimated range (and one beyond) exactly
+    const int first = std::max(d0, ceil_to_int(d_lo) - 1), last = std::min(d1, floor_to_int(d_hi) + 1);
+    for (int s = first; s <= last; ++s) {
+      if (!owned(s)) continue;
+      int end = s;
+      while (end < last && owned(end + 1)) ++end;
+      visit(s, end);
+      s = end;
+    }
+    return;
+  }
+  int first = ceil_to_int(d_lo), last = floor_to_int(d_hi);
+  const double lo_round = floor_to_int(d_lo + 0.5), hi_round = floor_to_int(d_hi + 0.5);
+  if (d_lo == raw_lo && std::fabs(d_lo - lo_round) < kSettle) {
+    first = int(lo_round);
+    if (!owned(first)) ++first;
+    else if (owned(first - 1)) --first;
+  }
+  if (d_hi == raw_hi && std::fabs(d_hi - hi_round) < kSettle) {
+    last = int(hi_round);
+    if (!owned(last)) --last;
+    else if (owned(last + 1)) ++last;
+  }
+  first = std::max(first, d0), last = std::min(last, d1);
+  if (first <= last) visit(first, last);
+}
+
+/// Calls visit(w, h, s_first, s_last) for every run `tet` owns in the columns of `box`.
+template <class Visit>
+inline void tet_runs(const OwnershipTet& tet, const ColumnSpace& space, const PixelRect& box, int d0, int d1,
+                     Visit&& visit) {
+  for (int h = box.y0; h <= box.y1; ++h) {
+    const ColumnRow row(tet, space, h);
+    for (int w = box.x0; w <= box.x1; ++w)
+      column_runs(tet, space, row, w, h, d0, d1, [&](int first, int last) { visit(w, h, first, last); });
+  }
+}
+
+/// The lattice columns a tetrahedron with camera-space corners `v` can own inside `rect`:
+/// its projected box, or all of `rect` when a corner is not in front of the eye.
+inline PixelRect column_box(const double* const (&v)[4], const Frame& frame, const PixelRect& rect) {
+  constexpr double kEps = 1e-7;  // screen units
+  double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo, y_lo = x_lo, y_hi = -x_lo;
+  for (int i = 0; i < 4; ++i) {
+    if (frame.perspective && !(v[i][2] > 0.0)) return rect;
+    const double X = v[i][0] * frame.x_scale(v[i][2]) + frame.x_offset();
+    const double Y = v[i][1] * frame.y_scale(v[i][2]) + frame.y_offset();
+    x_lo = std::min(x_lo, X), x_hi = std::max(x_hi, X), y_lo = std::min(y_lo, Y), y_hi = std::max(y_hi, Y);
+  }
+  auto lo = [](double v, int limit) { return std::max(limit, ceil_to_int(std::max(v - kEps, limit - 1.0))); };
+  auto hi = [](double v, int limit) { return std::min(limit, floor_to_int(std::min(v + kEps, limit + 1.0))); };
+  return PixelRect{lo(x_lo, rect.x0), hi(x_hi, rect.x1), lo(y_lo, rect.y0), hi(y_hi, rect.y1)};
+}
+
+}  // namespace hybridvr
