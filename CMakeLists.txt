@@ -25,14 +25,14 @@ add_library(hybridvr_core STATIC
 target_include_directories(hybridvr_core PUBLIC src/core)
 set_target_properties(hybridvr_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(hybridvr_core PUBLIC OpenMP::OpenMP_CXX)
-target_compile_options(hybridvr_core PRIVATE -Wall -Wextra -O3 -g -ffp-contract=off)
+target_compile_options(hybridvr_core PRIVATE -Wall -Wextra -O3 -ffp-contract=off)
 if(HYBRIDVR_SANITIZE)
   target_compile_options(hybridvr_core PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(hybridvr_core PUBLIC -fsanitize=address,undefined)
 endif()
 
 # NOMINSIZE: nanobind's default -Os made numeric kernels 2-5x slower.
-nanobind_add_module(_core NB_STATIC NOMINSIZE NOSTRIP
+nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/core/bindings/module.cpp
   src/core/bindings/bind_raster.cpp
   src/core/bindings/bind_store.cpp

@@ -10,16 +10,6 @@ struct ParametricTolerance {
   static constexpr double step = 1e-11;  // converged when the parametric step is below this
 };
 
-/// World position of parametric point `p` in an element with nodes `x`.
-template <class Shape>
-void parametric_to_world(const double (&x)[Shape::num_nodes][3], const double p[3], double out[3]) {
-  double n[Shape::num_nodes];
-  Shape::shape_functions(p, n);
-  out[0] = out[1] = out[2] = 0.0;
-  for (int i = 0; i < Shape::num_nodes; ++i)
-    for (int k = 0; k < 3; ++k) out[k] += n[i] * x[i][k];
-}
-
 /// Parametric coordinates of world point `target` in the element with nodes `x`
 /// (any consistent frame, e.g. camera space). `p` holds the first guess on entry
 /// (a neighbouring sample's answer converges in one or two steps) and the answer on exit.
