@@ -84,6 +84,34 @@ def peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # KiB on Linux
 
 
+def core_build():
+    """Which build of the compiled core this process loaded: file, mtime, sha256 prefix
+    (the editable install rebuilds on import when src/ changed, so record it per run)."""
+    import hashlib
+
+    from hybridvr import _core
+
+    path = Path(_core.__file__)
+    return {"file": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest()[:12],
+            "mtime": _dt.datetime.fromtimestamp(path.stat().st_mtime).astimezone()
+            .isoformat(timespec="seconds")}
+
+
+def cpu_busy_seconds():
+    """CPU seconds spent busy by the whole machine so far (all cores, /proc/stat)."""
+    try:
+        fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
+    except OSError:
+        return None
+    user, nice, system, idle, iowait, irq, softirq, steal = (int(v) for v in fields[:8])
+    return (user + nice + system + irq + softirq + steal) / os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu_seconds():
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def write_json(path, data):
     """Write JSON atomically (temporary file + rename)."""
     path = Path(path)
@@ -181,7 +209,7 @@ def worker_hybridvr(spec):
     from hybridvr.transfer import default_unit_distance
 
     out = {"renderer": "hybridvr", "ok": False, "python": sys.executable,
-           "hybridvr_version": hybridvr.__version__}
+           "hybridvr_version": hybridvr.__version__, "core_build": core_build()}
     t0 = time.perf_counter()
     with np.load(spec["mesh"]) as z:
         points, tetra, density = z["points"], z["tetra"], z["density"]
@@ -366,6 +394,7 @@ def run_worker(argv, spec, timeout, env=None, python=None):
     cmd = [str(python or sys.executable), str(Path(__file__).resolve()), "--worker", argv,
            "--spec", str(spec_file)]
     t0 = time.perf_counter()
+    busy0, own0 = cpu_busy_seconds(), children_cpu_seconds()
     proc = subprocess.Popen(cmd, env={**os.environ, **(env or {})}, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     timed_out = False
@@ -376,9 +405,16 @@ def run_worker(argv, spec, timeout, env=None, python=None):
         os.killpg(proc.pid, signal.SIGKILL)  # the worker's own process group only
         output, _ = proc.communicate()
     wall = time.perf_counter() - t0
+    busy1, own1 = cpu_busy_seconds(), children_cpu_seconds()
     load_after = round(os.getloadavg()[0], 2)
     data = json.loads(result.read_text()) if result.exists() else {}
     data["load_after"] = load_after
+    data["worker_cpu_seconds"] = own1 - own0
+    if busy0 is not None and wall > 0:
+        # CPU time the rest of the machine used while the worker ran (other people's
+        # tests): a share of all cores; a few percent is the system's own noise.
+        other = max(0.0, (busy1 - busy0) - (own1 - own0))
+        data["other_cpu_share"] = round(other / (wall * (os.cpu_count() or 1)), 3)
     data.setdefault("ok", False)
     data["worker_wall_seconds"] = wall
     data["returncode"] = proc.returncode
@@ -475,9 +511,15 @@ def markdown(report):
         f"hybridvr vs VTK, unstructured tets — {meta['date']} on {meta['machine']}",
         "",
         f"image {meta['size'][0]}x{meta['size'][1]}, {meta['samples']} samples per ray (hybridvr), "
-        f"{meta['threads']} threads, best of {meta['repeat']} (hybridvr), load average at the start "
+        f"{meta['threads']} threads; hybridvr: best of {meta['repeat']} render(s) per worker; VTK: "
+        f"first Render() and the median of {meta['repeat']} more; 1-minute load average at the start "
         f"of each measurement {min(loads, default=0):.2f}-{max(loads, default=0):.2f} "
         f"(threshold {meta['load_threshold']})",
+        "",
+        "hybridvr core build: " + ", ".join(sorted({f"{r['core_build']['sha256']} ({r['core_build']['mtime']})"
+                                                  for r in report["results"] if r.get("core_build")}))
+        + (f"; VTK {meta['vtk_version']} with {meta.get('vtk_window')} on {meta.get('gl_renderer')}"
+           if meta.get("vtk_version") else "; VTK not run"),
         "",
         "| tets | camera | renderer | seconds | VTK 2nd Render s | stages s (hybridvr) | samples | "
         "samples/s | peak RSS MB | store peak MB | ratio VTK/hybridvr | PSNR dB | note |",
@@ -494,6 +536,9 @@ def markdown(report):
             note = (note + "; " if note else "") + r["error"].splitlines()[0][:160]
         if not r.get("load", {}).get("quiet", True):
             note = (note + "; " if note else "") + f"machine busy (load {r['load']['load1']})"
+        if (r.get("other_cpu_share") or 0) > 0.05:
+            note = ((note + "; " if note else "") + f"other processes used "
+                    f"{100 * r['other_cpu_share']:.0f}% of the CPUs during this worker")
         lines.append("| " + " | ".join([
             f"{r.get('tets', r['target']):,}",
             r["camera"],
@@ -572,6 +617,8 @@ def main(argv=None):
     p.add_argument("--load-threshold", type=float, default=0.5,
                    help="wait until the 1-minute load average is below this (0.5)")
     p.add_argument("--load-wait", type=float, default=600, help="longest wait for quiet, s (600)")
+    p.add_argument("--table-from", type=Path, metavar="JSON",
+                   help="only print the Markdown table of an earlier run's JSON")
     p.add_argument("--worker", choices=["hybridvr", "vtk", "mesh"], help=argparse.SUPPRESS)
     p.add_argument("--spec", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -580,6 +627,13 @@ def main(argv=None):
         spec = json.loads(args.spec if args.spec.lstrip().startswith("{")
                           else Path(args.spec).read_text())
         {"hybridvr": worker_hybridvr, "vtk": worker_vtk, "mesh": worker_mesh}[args.worker](spec)
+        return 0
+
+    if args.table_from:
+        table = markdown(json.loads(args.table_from.read_text()))
+        print(table)
+        if args.markdown:
+            args.markdown.write_text(table + "\n")
         return 0
 
     images = args.images or args.json.parent

@@ -400,3 +400,14 @@ def test_world_to_camera_is_a_rigid_transform(position, focal_point, view_up, vi
     camera_distances = np.linalg.norm(cam[:, None] - cam[None], axis=-1)
     np.testing.assert_allclose(camera_distances, world_distances, rtol=0, atol=1e-9)
     np.testing.assert_allclose(view.camera_to_world(cam), world, rtol=0, atol=1e-9)
+
+
+def test_world_to_camera_does_not_depend_on_the_batch():
+    # A node shared by two pieces of a distributed mesh must map to the same bits in both.
+    rng = np.random.default_rng(11)
+    points = rng.normal(size=(5000, 3)) * 1e3 + 1e6
+    frame = Camera.fit((0, 1, 0, 1, 0, 1), direction=(-0.3, -1.7, 0.4)).frame((0, 1, 0, 1, 0, 1), 64, 48, 32)
+    whole = frame.world_to_camera(points)
+    for start, stop in [(0, 1), (17, 18), (100, 2100), (4999, 5000)]:
+        assert frame.world_to_camera(points[start:stop]).tobytes() == whole[start:stop].tobytes()
+    assert frame.world_to_camera(points[::7]).tobytes() == whole[::7].tobytes()

@@ -499,8 +499,16 @@ class ViewFrame:
 
     def world_to_camera(self, points):
         """World points ``(..., 3)`` to camera coordinates ``(..., 3)``."""
-        # Subtracting first keeps the digits of data far from the origin.
-        return (np.asarray(points, dtype=np.float64) - self.position) @ self._rotation().T
+        # Subtracting first keeps the digits of data far from the origin. Element-wise
+        # products and sums, not a matrix product: BLAS kernels may round differently
+        # for different array sizes, and a node shared by two pieces must land on the
+        # same bits in both (DESIGN "Determinism").
+        d = np.asarray(points, dtype=np.float64) - self.position
+        rotation = self._rotation()
+        out = np.empty(d.shape, dtype=np.float64)
+        for k in range(3):
+            out[..., k] = d[..., 0] * rotation[k, 0] + d[..., 1] * rotation[k, 1] + d[..., 2] * rotation[k, 2]
+        return out
 
     def camera_to_world(self, points):
         """Camera coordinates ``(..., 3)`` to world points ``(..., 3)``."""
