@@ -69,6 +69,17 @@ int64_t SampleStore::count_samples() const {
   return n;
 }
 
+std::vector<int64_t> SampleStore::tile_sample_counts() const {
+  std::vector<int64_t> counts(num_tiles(), 0);
+  for (int tile = 0; tile < num_tiles(); ++tile)
+    for (int chunk = 0; chunk < chunks_; ++chunk) {
+      const float* b = brick(tile, chunk);
+      if (!b) continue;
+      for (int i = 0; i < kBrickSamples; ++i) counts[tile] += !is_empty(b[i]);
+    }
+  return counts;
+}
+
 void SampleStore::extract(const std::vector<int32_t>& tiles, std::vector<int64_t>& runs,
                           std::vector<float>& values, std::vector<Candidate>& candidates) const {
   for (int32_t tile : tiles) {

@@ -86,6 +86,8 @@ class SampleStore {
   int64_t bytes() const { return bytes_.load(); }
   int64_t peak_bytes() const { return peak_bytes_.load(); }
   int64_t count_samples() const;
+  /// Samples written in each tile (the image partition's histogram).
+  std::vector<int64_t> tile_sample_counts() const;
   int64_t overlapping_writes() const { return overlapping_writes_.load(); }
   void add_overlapping_writes(int64_t n) { overlapping_writes_ += n; }
 

@@ -272,6 +272,39 @@ class UnstructuredMesh:
         lo, hi = self.points.min(axis=0), self.points.max(axis=0)
         return tuple(float(v) for pair in zip(lo, hi) for v in pair)
 
+    def split(self, n):
+        """`n` pieces with about equal cell counts, in the mesh's own cell order.
+
+        Each piece carries only the nodes its cells use (renumbered) and the matching
+        slices of every field; piece k holds cells ``bounds[k]:bounds[k + 1]`` with
+        ``bounds = np.linspace(0, num_cells, n + 1).astype(int)``, so the pieces
+        concatenated in order are the mesh (the paper does not repartition).
+
+        Examples
+        --------
+        >>> import numpy as np, hybridvr
+        >>> pts = np.array([[0., 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]])
+        >>> mesh = hybridvr.UnstructuredMesh(pts, {"tetra": [[0, 1, 2, 3], [1, 2, 3, 4]]})
+        >>> [p.num_cells for p in mesh.split(2)], mesh.split(2)[1].num_points
+        ([1, 1], 4)
+        """
+        n = int(n)
+        if not 1 <= n <= max(1, self.num_cells):
+            raise InvalidMeshError(f"split: n = {n}, expected 1 <= n <= {self.num_cells} (the number of cells)")
+        bounds = np.linspace(0, self.num_cells, n + 1).astype(np.int64)
+        return [self._piece(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+    def _piece(self, first, stop):
+        begin, end = self.offsets[first], self.offsets[stop]
+        nodes, connectivity = np.unique(self.connectivity[begin:end], return_inverse=True)
+        piece = UnstructuredMesh.__new__(UnstructuredMesh)
+        piece.points = self.points[nodes]
+        piece._set_topology(connectivity.astype(np.int64).ravel(), self.cell_types[first:stop],
+                            self.offsets[first:stop + 1] - begin)
+        piece.point_data = {k: v[nodes] for k, v in self.point_data.items()}
+        piece.cell_data = {k: v[first:stop] for k, v in self.cell_data.items()}
+        return piece
+
     def field(self, spec=None):
         """The :class:`SelectedField` named by `spec` (see :func:`select_field`)."""
         return select_field(self.point_data, self.cell_data, spec)

@@ -10,8 +10,10 @@ import time
 import numpy as np
 
 from . import _core, _validate
+from ._scheme import RankFrame, Scene, assemble
 from .camera import MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
-from .errors import InvalidParameterError
+from .errors import FieldError, InvalidParameterError
+from .parallel import as_comm, partition
 from .mesh import UnstructuredMesh
 from .result import RenderResult
 from .transfer import TransferFunction, default_unit_distance
@@ -74,7 +76,7 @@ def _check_background(background, background_image, background_depth, width, hei
 def render(data, field=None, *, camera=None, transfer_function=None, width=1024, height=1024, samples=1000,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
            background_depth=None, large_element_samples=100, small_elements="drop", early_termination=0.995,
-           threads=None, progress=None):
+           threads=None, progress=None, comm=None):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
     Parameters
@@ -120,10 +122,15 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         OpenMP threads (default: OMP_NUM_THREADS or all cores).
     progress : callable, optional
         Called with the name of each stage as it starts (e.g. for a spinner).
+    comm : hybridvr.parallel.Comm, optional
+        Ranks to render with (default :class:`~hybridvr.parallel.SerialComm`). With
+        ``SimulatedComm(P)`` the data set is split into P pieces (``data.split(P)``) or
+        may be given as a list of P pieces; the image does not depend on P.
 
     Returns
     -------
     RenderResult
+        On the root rank (None on the others under MPI).
 
     Examples
     --------
@@ -135,8 +142,6 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     >>> result.rgba.shape, result.image().dtype
     ((48, 64, 4), dtype('uint8'))
     """
-    if not isinstance(data, UnstructuredMesh):
-        raise InvalidParameterError(f"data: {type(data).__name__} is not a data kind hybridvr renders (UnstructuredMesh)")
     width = _validate.int_in_range(width, "width", 1, MAX_IMAGE_SIZE)
     height = _validate.int_in_range(height, "height", 1, MAX_IMAGE_SIZE)
     samples = _validate.int_in_range(samples, "samples", 1, MAX_SAMPLES)
@@ -154,63 +159,135 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     background, background_image, background_depth = _check_background(
         background, background_image, background_depth, width, height)
 
+    comm = as_comm(comm)
+    pieces = _local_pieces(data, comm)
     seconds = _Stopwatch(progress)
     with seconds.stage("scene"):
-        color = data.field(field)
-        opacity = color if opacity_field is None or opacity_field == color.name else data.field(opacity_field)
-        channels = [color] if opacity is color else [color, opacity]
-        tables = tf.tables(color.finite_range(), opacity.finite_range())
-        bounds = data.bounds
-        camera = camera if camera is not None else Camera.fit(bounds)
-        frame = camera.frame(bounds, width, height, samples)
-        unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
-        mesh_arrays = _core.MeshArrays(
-            np.ascontiguousarray(frame.world_to_camera(data.points)), data.points, data.connectivity, data.offsets,
-            data.cell_types, [c.values for c in channels], [c.per_node for c in channels])
-        core_frame = frame.as_core_dict()
-        store = _core.SampleStore(width, height, samples, len(channels))
+        scene, first_ids, camera = _scene_pass(
+            comm, pieces, field=field, opacity_field=opacity_field, tf=tf, camera=camera, width=width,
+            height=height, samples=samples, large_element_samples=large_element_samples,
+            nearest=small_elements == "nearest", early_termination=float(early_termination),
+            background_depth=background_depth)
+        ranks = [RankFrame(r, piece, scene, first_ids[r]) for r, piece in zip(comm.local_ranks, pieces)]
 
-    opacity_channel = len(channels) - 1
     with _threads(threads):
         with seconds.stage("stage1"):
-            deferred, stats1 = _core.rasterize_stage1(
-                store, mesh_arrays, core_frame, large_element_samples, small_elements == "nearest",
-                tables.opacity_table, tables.opacity_domain, opacity_channel, 0)
+            for rank in ranks:
+                rank.stage1()
+        with seconds.stage("partition"):
+            owner_of_tile = _image_partition(comm, ranks)
+            own_tiles = {rank.rank: np.flatnonzero(owner_of_tile == rank.rank).astype(np.int32) for rank in ranks}
+        with seconds.stage("exchange"):
+            inboxes = comm.alltoallv([rank.outgoing(owner_of_tile, comm.size) for rank in ranks])
+            for rank, inbox in zip(ranks, inboxes):
+                rank.incoming(inbox)
         with seconds.stage("stage3"):
-            all_tiles = np.arange(store.num_tiles, dtype=np.int32)
-            wrote, stats3 = _core.rasterize_stage3(store, mesh_arrays, core_frame, deferred, all_tiles)
-            if small_elements == "nearest":
-                # A deferred element can still contain no sample (a sliver with a big box).
-                _core.add_nearest_candidates(store, mesh_arrays, core_frame, deferred[wrote == 0],
-                                             tables.opacity_table, tables.opacity_domain, opacity_channel, 0)
+            replies = [rank.stage3(own_tiles[rank.rank]) for rank in ranks]
+            if scene.nearest:
+                # A deferred element can still contain no sample (a sliver with a big box):
+                # its origin learns that from every rank that sampled it, then sends its
+                # candidate to the owner of the candidate's pixel.
+                back = comm.alltoallv([[reply.get(q) for q in range(comm.size)] for reply in replies])
+                candidates = comm.alltoallv([rank.nearest_candidates(b, owner_of_tile, comm.size)
+                                             for rank, b in zip(ranks, back)])
+                for rank, inbox in zip(ranks, candidates):
+                    rank.merge_candidates(inbox)
         with seconds.stage("composite"):
-            nearest_filled = store.resolve_candidates()
-            rgba, composite_stats = _core.composite(
-                store, core_frame, tables.color_table, tables.color_domain, tables.opacity_table,
-                tables.opacity_domain, 0, opacity_channel, unit_distance, float(early_termination),
-                background_depth)
+            blocks = [rank.composite(own_tiles[rank.rank]) for rank in ranks]
+        with seconds.stage("collect"):
+            gathered = comm.gather(blocks, root=0)
+            rgba = assemble(gathered, height, width, ranks[0].store.tiles_x) if comm.is_root() else None
 
-    stats = {
-        "elements_sampled": stats1["elements_sampled"],
-        "elements_deferred": stats1["elements_deferred"],
-        "elements_skipped_degenerate": stats1["elements_skipped_degenerate"],
-        "elements_culled": stats1["elements_culled"],
-        "samples_stage1": stats1["samples_written"],
-        "samples_stage3": stats3["samples_written"],
-        "samples_nearest": nearest_filled,
-        "samples_overlapping": stats1["overlapping_writes"] + stats3["overlapping_writes"],
-        "kernel_updates": 0,
-        "samples_sent": 0, "samples_received": 0, "elements_sent": 0, "elements_received": 0,
-        "bytes_sent": 0, "bytes_received": 0,
-        "sample_store_peak_bytes": store.peak_bytes,
-        "passes": 1,
-        "samples_nan": composite_stats["samples_nan"],
-        "samples_composited": composite_stats["samples_composited"],
-        "seconds": {"scene": seconds.get("scene", 0.0), "stage1": seconds.get("stage1", 0.0), "partition": 0.0,
-                    "exchange": 0.0, "stage3": seconds.get("stage3", 0.0),
-                    "composite": seconds.get("composite", 0.0), "collect": 0.0},
-        "ranks": [],
-        "imbalance": {"stage1": 1.0, "post_exchange": 1.0},
-    }
+    stats = _collect_stats(comm, ranks, seconds)
+    if rgba is None:
+        return None
     return RenderResult(rgba, stats, background=background, background_image=background_image,
-                        frame=frame, camera=camera)
+                        frame=scene.frame, camera=camera)
+
+
+def _local_pieces(data, comm):
+    """The pieces this process renders, one per local rank."""
+    if isinstance(data, (list, tuple)):
+        if len(data) != comm.size or not all(isinstance(p, UnstructuredMesh) for p in data):
+            raise InvalidParameterError(
+                f"data: a list of {len(data)} pieces for {comm.size} ranks; expected one UnstructuredMesh per rank")
+        return [data[r] for r in comm.local_ranks]
+    if not isinstance(data, UnstructuredMesh):
+        raise InvalidParameterError(f"data: {type(data).__name__} is not a data kind hybridvr renders (UnstructuredMesh)")
+    if len(comm.local_ranks) == comm.size:  # the whole data set here: split it
+        return data.split(comm.size) if comm.size > 1 else [data]
+    return [data]  # under MPI each rank passes its own piece
+
+
+def _finite_range(selected):
+    finite = selected.values[np.isfinite(selected.values)]
+    return (float(finite.min()), float(finite.max())) if finite.size else (np.inf, -np.inf)
+
+
+def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height, samples, **options):
+    """Everything data-dependent, reduced over all pieces before sampling (DESIGN
+    "Determinism"): bounds, field ranges, element ids, camera, near/far, unit distance."""
+    color = pieces[0].field(field)
+    color_spec = color.name
+    opacity_spec = color_spec if opacity_field is None or opacity_field == color_spec else opacity_field
+    specs = (color_spec,) if opacity_spec == color_spec else (color_spec, opacity_spec)
+    ranges = []
+    for spec in specs:
+        lows, highs = zip(*(_finite_range(piece.field(spec)) for piece in pieces))
+        lo, hi = comm.allreduce(list(lows), "min"), comm.allreduce(list(highs), "max")
+        if lo > hi:
+            total = comm.allreduce([piece.field(spec).values.size for piece in pieces], "sum")
+            raise FieldError(f"field {spec!r}: no finite value in {total} values")
+        ranges.append((lo, hi))
+    lows = comm.allreduce([np.array(piece.bounds[0::2]) for piece in pieces], "min")
+    highs = comm.allreduce([np.array(piece.bounds[1::2]) for piece in pieces], "max")
+    bounds = tuple(float(v) for pair in zip(lows, highs) for v in pair)
+    counts = comm.allgather([piece.num_cells for piece in pieces])
+    first_ids = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    camera = camera if camera is not None else Camera.fit(bounds)
+    frame = camera.frame(bounds, width, height, samples)
+    tables = tf.tables(ranges[0], ranges[-1])
+    unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
+    scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
+                  field_specs=specs, **options)
+    return scene, first_ids, camera
+
+
+def _image_partition(comm, ranks):
+    """owner_of_tile (num_tiles,) int32, the same on every rank (hybridvr.parallel.partition)."""
+    store = ranks[0].store
+    if comm.size == 1:
+        for rank in ranks:
+            rank.tile_work()
+        return np.zeros(store.num_tiles, dtype=np.int32)
+    work = comm.allreduce([rank.tile_work() for rank in ranks], "sum")
+    part_of_tile = partition.bisect_tiles(work.reshape(store.tiles_y, store.tiles_x), comm.size)
+    reports = comm.allgather([partition.best_parts(part_of_tile, rank.tile_samples.reshape(part_of_tile.shape),
+                                                   comm.size) for rank in ranks])
+    rank_of_part = partition.relabel_parts(reports, comm.size)
+    return rank_of_part[part_of_tile].ravel().astype(np.int32)
+
+
+SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
+          "samples_stage1", "samples_stage3", "samples_nearest", "samples_overlapping", "samples_sent",
+          "samples_received", "elements_sent", "elements_received", "bytes_sent", "bytes_received",
+          "sample_store_peak_bytes", "samples_nan", "samples_composited")
+
+
+def _collect_stats(comm, ranks, seconds):
+    per_rank = comm.allgather([{**{key: int(rank.stats[key]) for key in SUMMED},
+                                "samples_kept": int(rank.samples_kept)} for rank in ranks])
+    stats = {key: sum(r[key] for r in per_rank) for key in SUMMED}
+    stats.update(kernel_updates=0, passes=1, ranks=per_rank)
+    stats["seconds"] = {name: seconds.get(name, 0.0)
+                        for name in ("scene", "stage1", "partition", "exchange", "stage3", "composite", "collect")}
+
+    def imbalance(work):
+        work = np.asarray(work, dtype=np.float64)
+        return float(work.max() / work.mean()) if work.mean() > 0 else 1.0
+
+    stats["imbalance"] = {
+        "stage1": imbalance([r["samples_stage1"] + r["elements_sampled"] for r in per_rank]),
+        "post_exchange": imbalance([r["samples_kept"] + r["samples_received"] + r["samples_stage3"] for r in per_rank]),
+    }
+    return stats

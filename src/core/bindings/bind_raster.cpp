@@ -2,6 +2,7 @@
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/vector.h>
 
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -135,6 +136,20 @@ nb::ndarray<nb::numpy, int32_t> screen_tet(const CArray<double, nb::shape<4, 3>>
   return to_numpy(std::move(out), {n, 3});
 }
 
+nb::ndarray<nb::numpy, int64_t> footprints(const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements) {
+  const MeshView view = mesh.view(0);
+  const Frame frame = frame_from_dict(frame_dict);
+  const std::vector<int64_t> list = checked_elements(elements, view, "element_footprints");
+  std::vector<int64_t> out(list.size() * 7);
+  for (size_t i = 0; i < list.size(); ++i) {
+    const Footprint fp = element_footprint(view, frame, list[i], std::numeric_limits<int64_t>::max());
+    int64_t* row = out.data() + 7 * i;
+    row[0] = fp.x0, row[1] = fp.x1, row[2] = fp.y0, row[3] = fp.y1, row[4] = fp.d0, row[5] = fp.d1;
+    row[6] = fp.lattice_points;
+  }
+  return to_numpy(std::move(out), {list.size(), 7});
+}
+
 int orient3d_sign(const CArray<double, nb::shape<4, 3>>& points) {
   const double* p = points.data();
   return exact::orient3d_sign(p, p + 3, p + 6, p + 9, tet_volume6(p, p + 3, p + 6, p + 9));
@@ -157,6 +172,8 @@ void bind_raster(nb::module_& m) {
   m.def("add_nearest_candidates", &nearest, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("opacity_channel"), nb::arg("first_global_id"),
         "Adds nearest-rule candidates for `elements` (elements that contain no sample).");
+  m.def("element_footprints", &footprints, nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
+        "Screen footprints (n, 7) int64: x0, x1, y0, y1, d0, d1 (inclusive lattice ranges) and lattice points.");
   m.def("orient3d_sign", &orient3d_sign, nb::arg("points"),
         "Exact sign of (b - a) . ((c - a) x (d - a)) for points (4, 3) = a, b, c, d (test hook).");
   m.def("rasterize_screen_tet", &screen_tet, nb::arg("vertices"),

@@ -87,6 +87,11 @@ void bind_store(nb::module_& m) {
       .def_prop_ro("num_candidates", [](const SampleStore& s) { return int64_t(s.candidates().size()); })
       .def_prop_ro("overlapping_writes", &SampleStore::overlapping_writes)
       .def("count_samples", &SampleStore::count_samples, "Number of samples written.")
+      .def("tile_sample_counts", [](const SampleStore& s) {
+        std::vector<int64_t> counts = s.tile_sample_counts();
+        const size_t n = counts.size();
+        return to_numpy(std::move(counts), {n});
+      }, "Samples written per tile, (num_tiles,) int64 (tile = ty * tiles_x + tx).")
       .def("resolve_candidates", &SampleStore::resolve_candidates, nb::call_guard<nb::gil_scoped_release>(),
            "Applies the nearest-rule candidates; returns the samples they filled.")
       .def("sample_list", &sample_list, "Every sample as ((K, 3) int32 w, h, s; (K, channels) float32 values).")

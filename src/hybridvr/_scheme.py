@@ -1,0 +1,238 @@
+"""One rank's share of a frame in the hybrid scheme: its piece, its sample store, and the
+messages it sends and receives. ``hybridvr.render`` runs these steps for every rank a
+process plays, with a collective between steps (see hybridvr.parallel.comm)."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from .parallel.comm import message_bytes
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What every rank needs, identical everywhere (from the global scene pass)."""
+
+    frame: object
+    core_frame: dict
+    tables: object
+    unit_distance: float
+    field_specs: tuple
+    large_element_samples: int
+    nearest: bool
+    early_termination: float
+    background_depth: object
+
+    @property
+    def opacity_channel(self):
+        return len(self.field_specs) - 1
+
+    def store(self):
+        f = self.frame
+        return _core.SampleStore(f.width, f.height, f.samples, len(self.field_specs))
+
+
+def _mesh_arrays(camera_points, world_points, connectivity, offsets, cell_types, fields):
+    return _core.MeshArrays(np.ascontiguousarray(camera_points), np.ascontiguousarray(world_points),
+                            np.ascontiguousarray(connectivity), np.ascontiguousarray(offsets),
+                            np.ascontiguousarray(cell_types), [np.ascontiguousarray(v) for v, _ in fields],
+                            [per_node for _, per_node in fields])
+
+
+class RankFrame:
+    """One rank: its piece of the mesh, its sample store and its counters."""
+
+    def __init__(self, rank, piece, scene, first_global_id):
+        self.rank, self.piece, self.scene, self.first_global_id = rank, piece, scene, first_global_id
+        self.fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
+        self.camera_points = scene.frame.world_to_camera(piece.points)
+        self.mesh = _mesh_arrays(self.camera_points, piece.points, piece.connectivity, piece.offsets,
+                                 piece.cell_types, self.fields)
+        self.store = scene.store()
+        self.stats = Counter()
+
+    # --- stage 1 ---------------------------------------------------------------------
+    def stage1(self):
+        s = self.scene
+        self.deferred, stats = _core.rasterize_stage1(
+            self.store, self.mesh, s.core_frame, s.large_element_samples, s.nearest, s.tables.opacity_table,
+            s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
+        self.footprints = _core.element_footprints(self.mesh, s.core_frame, self.deferred)
+        for key in ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled"):
+            self.stats[key] += stats[key]
+        self.stats["samples_stage1"] += stats["samples_written"]
+        self.stats["samples_overlapping"] += stats["overlapping_writes"]
+
+    def tile_work(self):
+        """Work per tile (num_tiles,): samples written here plus deferred elements' lattice
+        points over the tiles their boxes cover (spread evenly over those tiles)."""
+        store = self.store
+        self.tile_samples = store.tile_sample_counts()
+        work = self.tile_samples.astype(np.float64)
+        for x0, x1, y0, y1, _, _, points in self.footprints:
+            tx = np.arange(x0 // 16, x1 // 16 + 1)
+            ty = np.arange(y0 // 16, y1 // 16 + 1)
+            if len(tx) and len(ty):
+                tiles = (ty[:, None] * store.tiles_x + tx[None, :]).ravel()
+                work[tiles] += points / len(tiles)
+        return work
+
+    # --- stage 2: the exchange -----------------------------------------------------------
+    def outgoing(self, owner_of_tile, size):
+        """Messages to every rank: the samples of its tiles, and the deferred elements
+        whose screen box overlaps its tiles."""
+        messages = [None] * size
+        self.sent_elements = self._elements_by_owner(owner_of_tile)
+        for q in range(size):
+            tiles = np.flatnonzero(owner_of_tile == q).astype(np.int32)
+            if q == self.rank or len(tiles) == 0:
+                continue
+            runs, values, cand_ints, cand_floats = self.store.extract(tiles)
+            self.store.release(tiles)
+            message = {}
+            if len(runs) or len(cand_ints):
+                message.update(runs=runs, values=values, cand_ints=cand_ints, cand_floats=cand_floats)
+                self.stats["samples_sent"] += int(runs[:, 2].sum()) if len(runs) else 0
+            elements = self.sent_elements.get(q, ())
+            if len(elements):
+                message.update(self._element_packet(elements))
+                self.stats["elements_sent"] += len(elements)
+            messages[q] = message or None
+            self.stats["bytes_sent"] += message_bytes(messages[q])
+        return messages
+
+    def _elements_by_owner(self, owner_of_tile):
+        """{rank: indices into self.deferred} of the deferred elements whose box overlaps
+        that rank's tiles (other ranks only)."""
+        owner = owner_of_tile.reshape(-1, self.store.tiles_x)
+        by_owner = {}
+        for i, (x0, x1, y0, y1, *_rest) in enumerate(self.footprints):
+            if x0 > x1 or y0 > y1:
+                continue
+            for q in np.unique(owner[y0 // 16:y1 // 16 + 1, x0 // 16:x1 // 16 + 1]):
+                if q != self.rank:
+                    by_owner.setdefault(int(q), []).append(i)
+        return {q: np.asarray(v, dtype=np.int64) for q, v in by_owner.items()}
+
+    def _element_packet(self, which):
+        """The deferred elements `which` as a self-contained mesh: camera and world
+        points (the camera ones as computed here, so every rank samples identical bits)."""
+        cells = self.deferred[which]
+        offsets = self.piece.offsets
+        starts, stops = offsets[cells], offsets[cells + 1]
+        node_lists = [self.piece.connectivity[a:b] for a, b in zip(starts, stops)]
+        flat = np.concatenate(node_lists)
+        nodes, local = np.unique(flat, return_inverse=True)
+        packet = {
+            "el_camera": self.camera_points[nodes], "el_world": self.piece.points[nodes],
+            "el_connectivity": local.astype(np.int64).ravel(),
+            "el_offsets": np.concatenate([[0], np.cumsum(stops - starts)]).astype(np.int64),
+            "el_types": self.piece.cell_types[cells],
+        }
+        for c, (values, per_node) in enumerate(self.fields):
+            packet[f"el_field{c}"] = values[nodes] if per_node else values[cells]
+        return packet
+
+    def incoming(self, messages):
+        """Merges received samples; keeps received elements for stage 3."""
+        self.received = []
+        for source, message in enumerate(messages):
+            if not message:
+                continue
+            self.stats["bytes_received"] += message_bytes(message)
+            if "runs" in message:
+                self.store.merge(message["runs"], message["values"], message["cand_ints"], message["cand_floats"])
+                self.stats["samples_received"] += int(message["runs"][:, 2].sum()) if len(message["runs"]) else 0
+            if "el_types" in message:
+                fields = [(message[f"el_field{c}"], per_node) for c, (_, per_node) in enumerate(self.fields)]
+                mesh = _mesh_arrays(message["el_camera"], message["el_world"], message["el_connectivity"],
+                                    message["el_offsets"], message["el_types"], fields)
+                self.received.append((source, mesh, len(message["el_types"])))
+                self.stats["elements_received"] += len(message["el_types"])
+
+    # --- stage 3 -------------------------------------------------------------------------
+    def stage3(self, own_tiles):
+        """Samples own and received deferred elements over this rank's tiles; returns
+        the wrote flags to send back to each element's origin."""
+        s = self.scene
+        self.samples_kept = int(self.store.count_samples()) - self.stats["samples_received"]
+        wrote_own, stats = _core.rasterize_stage3(self.store, self.mesh, s.core_frame, self.deferred, own_tiles)
+        self._count_stage3(stats)
+        self.wrote = wrote_own.astype(bool)
+        replies = {}
+        for source, mesh, count in self.received:
+            wrote, stats = _core.rasterize_stage3(self.store, mesh, s.core_frame, np.arange(count, dtype=np.int64),
+                                                  own_tiles)
+            self._count_stage3(stats)
+            replies[source] = {"wrote": wrote}
+        return replies
+
+    def _count_stage3(self, stats):
+        self.stats["samples_stage3"] += stats["samples_written"]
+        self.stats["samples_overlapping"] += stats["overlapping_writes"]
+
+    def nearest_candidates(self, replies, owner_of_tile, size):
+        """Candidates of deferred elements no rank could sample (nearest rule), as
+        messages to the owners of their pixels."""
+        wrote = self.wrote.copy()
+        for source, message in enumerate(replies):
+            if message:
+                wrote[self.sent_elements[source]] |= message["wrote"].astype(bool)
+        self.wrote = wrote
+        silent = self.deferred[~wrote]
+        scratch = self.scene.store()
+        s = self.scene
+        _core.add_nearest_candidates(scratch, self.mesh, s.core_frame, silent, s.tables.opacity_table,
+                                     s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
+        messages = [None] * size
+        for q in range(size):
+            tiles = np.flatnonzero(owner_of_tile == q).astype(np.int32)
+            _, _, cand_ints, cand_floats = scratch.extract(tiles)
+            if len(cand_ints):
+                messages[q] = {"runs": np.zeros((0, 3), np.int64), "values": np.zeros(0, np.float32),
+                               "cand_ints": cand_ints, "cand_floats": cand_floats}
+        return messages
+
+    def merge_candidates(self, messages):
+        for message in messages:
+            if message:
+                self.store.merge(message["runs"], message["values"], message["cand_ints"], message["cand_floats"])
+
+    # --- composite ---------------------------------------------------------------------
+    def composite(self, own_tiles):
+        """Composites this rank's tiles; returns (tiles, their 16 x 16 x 4 pixel blocks)."""
+        s = self.scene
+        self.stats["samples_nearest"] += self.store.resolve_candidates()
+        rgba, stats = _core.composite(
+            self.store, s.core_frame, s.tables.color_table, s.tables.color_domain, s.tables.opacity_table,
+            s.tables.opacity_domain, 0, s.opacity_channel, s.unit_distance, s.early_termination,
+            s.background_depth, own_tiles)
+        self.stats["samples_nan"] += stats["samples_nan"]
+        self.stats["samples_composited"] += stats["samples_composited"]
+        self.stats["sample_store_peak_bytes"] = self.store.peak_bytes
+        return own_tiles, tile_blocks(rgba, own_tiles, self.store.tiles_x)
+
+
+def tile_blocks(image, tiles, tiles_x, size=16):
+    """(n, size, size, C) blocks of `image` for `tiles` (zero-padded at the border)."""
+    h, w = image.shape[:2]
+    padded = np.zeros((-(-h // size) * size, -(-w // size) * size) + image.shape[2:], image.dtype)
+    padded[:h, :w] = image
+    ty, tx = np.divmod(np.asarray(tiles), tiles_x)
+    return np.stack([padded[y * size:(y + 1) * size, x * size:(x + 1) * size] for y, x in zip(ty, tx)]) \
+        if len(tiles) else np.zeros((0, size, size) + image.shape[2:], image.dtype)
+
+
+def assemble(blocks_by_rank, height, width, tiles_x, size=16):
+    """The image (height, width, 4) from every rank's (tiles, blocks)."""
+    tiles_y = -(-height // size)
+    padded = np.zeros((tiles_y * size, tiles_x * size, 4), np.float32)
+    for tiles, blocks in blocks_by_rank:
+        for tile, block in zip(tiles, blocks):
+            y, x = divmod(int(tile), tiles_x)
+            padded[y * size:(y + 1) * size, x * size:(x + 1) * size] = block
+    return padded[:height, :width]

@@ -1,0 +1,113 @@
+"""The hybrid scheme over several ranks (SimulatedComm): the image must not depend on
+the number of ranks, and the partition must balance the work."""
+
+import numpy as np
+import pytest
+
+import hybridvr
+from hybridvr.demo import demo_hexes, demo_tets
+from hybridvr.errors import InvalidMeshError, InvalidParameterError
+from hybridvr.parallel import SerialComm, SimulatedComm, partition
+
+
+def tet_mesh(n=9):
+    d = demo_tets(n=n)
+    return hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"],
+                                     cell_data=d["cell_data"])
+
+
+def hex_mesh(n=7):
+    d = demo_hexes(n=n)
+    return hybridvr.UnstructuredMesh(d["points"], {"hexahedron": d["hexahedron"]}, point_data=d["point_data"])
+
+
+KW = dict(width=48, height=40, samples=48)
+
+
+@pytest.mark.parametrize("ranks", [2, 3, 5])
+@pytest.mark.parametrize("camera", ["outside", "inside"])
+def test_image_does_not_depend_on_the_rank_count(ranks, camera):
+    mesh = tet_mesh()
+    cam = (hybridvr.Camera.fit if camera == "outside" else hybridvr.Camera.inside)(mesh.bounds)
+    serial = hybridvr.render(mesh, "density", camera=cam, **KW)
+    result = hybridvr.render(mesh, "density", camera=cam, comm=SimulatedComm(ranks), **KW)
+    assert result.rgba.tobytes() == serial.rgba.tobytes()
+    stats = result.stats
+    assert len(stats["ranks"]) == ranks
+    assert stats["samples_sent"] == stats["samples_received"] > 0
+    assert stats["elements_sent"] == stats["elements_received"]
+    # Every sample is written once, by stage 1 on its origin or stage 3 on its owner.
+    assert stats["samples_stage1"] + stats["samples_stage3"] == \
+        serial.stats["samples_stage1"] + serial.stats["samples_stage3"]
+
+
+@pytest.mark.parametrize("small_elements", ["drop", "nearest"])
+@pytest.mark.parametrize("large", [0, 100, 10**9])
+def test_two_channels_rules_and_deferral(small_elements, large):
+    mesh = hex_mesh()
+    mesh.cell_data["id"] = np.arange(mesh.num_cells, dtype=np.float64)
+    kw = dict(KW, small_elements=small_elements, large_element_samples=large, opacity_field="id")
+    serial = hybridvr.render(mesh, "density", **kw)
+    result = hybridvr.render(mesh, "density", comm=SimulatedComm(4), **kw)
+    assert result.rgba.tobytes() == serial.rgba.tobytes()
+
+
+def test_nearest_rule_across_ranks():
+    # Many sub-sample cells: candidates cross ranks to the owners of their pixels.
+    d = demo_tets(n=14)
+    mesh = hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+    kw = dict(width=12, height=10, samples=9, small_elements="nearest")
+    serial = hybridvr.render(mesh, **kw)
+    assert serial.stats["samples_nearest"] > 0
+    for ranks in (2, 3):
+        assert hybridvr.render(mesh, comm=SimulatedComm(ranks), **kw).rgba.tobytes() == serial.rgba.tobytes()
+
+
+def test_pieces_given_as_a_list_and_thread_counts():
+    mesh = tet_mesh(7)
+    pieces = mesh.split(3)
+    serial = hybridvr.render(mesh, **KW)
+    assert hybridvr.render(pieces, comm=SimulatedComm(3), threads=1, **KW).rgba.tobytes() == serial.rgba.tobytes()
+    with pytest.raises(InvalidParameterError, match="a list of 3 pieces for 2 ranks"):
+        hybridvr.render(pieces, comm=SimulatedComm(2), **KW)
+    assert hybridvr.render(mesh, comm=SerialComm(), **KW).rgba.tobytes() == serial.rgba.tobytes()
+    with pytest.raises(InvalidParameterError, match="comm: int"):
+        hybridvr.render(mesh, comm=3, **KW)
+
+
+def test_split_keeps_cells_nodes_and_fields():
+    mesh = tet_mesh(6)
+    pieces = mesh.split(4)
+    assert sum(p.num_cells for p in pieces) == mesh.num_cells
+    assert max(p.num_cells for p in pieces) - min(p.num_cells for p in pieces) <= 1
+    cells = np.concatenate([p.points[p.connectivity.reshape(-1, 4)] for p in pieces])
+    np.testing.assert_array_equal(cells, mesh.points[mesh.connectivity.reshape(-1, 4)])
+    values = np.concatenate([p.point_data["density"][p.connectivity] for p in pieces])
+    np.testing.assert_array_equal(values, mesh.point_data["density"][mesh.connectivity])
+    np.testing.assert_array_equal(np.concatenate([p.cell_data["region"] for p in pieces]), mesh.cell_data["region"])
+    assert all(p.num_points == len(np.unique(p.connectivity)) for p in pieces)
+    with pytest.raises(InvalidMeshError, match="split: n = 0"):
+        mesh.split(0)
+
+
+@pytest.mark.parametrize("parts", [2, 3, 4, 7, 16])
+def test_bisection_balances_work(parts):
+    rng = np.random.default_rng(parts)
+    weights = rng.random((64, 64)) * np.outer(np.hanning(64) + 0.1, np.hanning(64) + 0.1)
+    owner = partition.bisect_tiles(weights, parts)
+    work = np.array([weights[owner == k].sum() for k in range(parts)])
+    assert set(np.unique(owner)) == set(range(parts))
+    assert work.max() / work.mean() < 1.15
+
+
+def test_relabel_keeps_parts_where_their_samples_are():
+    reports = [[(2, 50.0), (0, 10.0)], [(0, 40.0)], [(1, 30.0), (2, 20.0)]]
+    assert partition.relabel_parts(reports, 3).tolist() == [1, 2, 0]
+    # A rank nobody claims for gets a part that nobody claimed.
+    assert sorted(partition.relabel_parts([[(0, 5.0)], [(0, 4.0)], []], 3).tolist()) == [0, 1, 2]
+
+
+def test_simulated_balance_on_a_demo_render():
+    mesh = tet_mesh(10)
+    result = hybridvr.render(mesh, width=96, height=96, samples=64, comm=SimulatedComm(4))
+    assert result.stats["imbalance"]["post_exchange"] < 1.3
