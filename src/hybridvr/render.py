@@ -160,6 +160,17 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         background, background_image, background_depth, width, height)
 
     comm = as_comm(comm)
+    guard = comm.failures_end_the_job() if hasattr(comm, "failures_end_the_job") else contextlib.nullcontext()
+    with guard:
+        return _render(data, comm, field=field, camera=camera, tf=tf, width=width, height=height, samples=samples,
+                       opacity_field=opacity_field, background=background, background_image=background_image,
+                       background_depth=background_depth, large_element_samples=large_element_samples,
+                       small_elements=small_elements, early_termination=early_termination, threads=threads,
+                       progress=progress)
+
+
+def _render(data, comm, *, field, camera, tf, width, height, samples, opacity_field, background, background_image,
+            background_depth, large_element_samples, small_elements, early_termination, threads, progress):
     pieces = _local_pieces(data, comm)
     seconds = _Stopwatch(progress)
     with seconds.stage("scene"):

@@ -1,15 +1,20 @@
-"""Communicators for the hybrid scheme: SerialComm (default) and SimulatedComm(P).
-
-An MPI communicator (mpi4py) is the subject of a later piece of work; the scheme in
-``hybridvr.render`` is written against :class:`Comm` so it plugs in unchanged.
-"""
+"""Communicators for the hybrid scheme: SerialComm (default), SimulatedComm(P) and
+MPIComm (mpi4py). ``hybridvr.render`` is written once against :class:`Comm`."""
 
 from ..errors import InvalidParameterError
 from .comm import Comm
 from .serial import SerialComm
 from .simulated import SimulatedComm
 
-__all__ = ["Comm", "SerialComm", "SimulatedComm", "as_comm"]
+__all__ = ["Comm", "MPIComm", "SerialComm", "SimulatedComm", "as_comm"]
+
+
+def __getattr__(name):
+    if name == "MPIComm":  # imports mpi4py only when asked for
+        from .mpi import MPIComm
+
+        return MPIComm
+    raise AttributeError(name)
 
 
 def as_comm(comm):
@@ -18,5 +23,9 @@ def as_comm(comm):
         return SerialComm()
     if isinstance(comm, Comm):
         return comm
+    if type(comm).__module__.startswith("mpi4py"):
+        from .mpi import MPIComm
+
+        return MPIComm(comm)
     raise InvalidParameterError(f"comm: {type(comm).__name__}, expected a hybridvr.parallel.Comm (SerialComm, "
-                                "SimulatedComm) or None")
+                                "SimulatedComm, MPIComm), an mpi4py communicator, or None")

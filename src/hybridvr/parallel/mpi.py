@@ -1,0 +1,95 @@
+"""MPIComm: the hybrid scheme over MPI (mpi4py), one rank per process.
+
+Install with ``pip install "hybridvr[mpi]"`` (mpi4py and the MPICH wheel), or build
+mpi4py against a cluster's MPI: ``MPICC=mpicc pip install --no-binary mpi4py mpi4py``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+
+import numpy as np
+
+from ..errors import HybridVRError
+from .comm import Comm
+
+_OPS = {"sum": "SUM", "min": "MIN", "max": "MAX", "or": "LOR"}
+
+
+class MPIComm(Comm):
+    """Wraps an mpi4py communicator (default ``MPI.COMM_WORLD``).
+
+    Arrays and numbers are reduced with buffer-based ``Allreduce`` (no per-rank copies);
+    messages of the exchange (dicts of numpy arrays) travel through mpi4py's pickle-based
+    ``alltoall``, which uses protocol-5 out-of-band buffers for large arrays.
+    """
+
+    def __init__(self, comm=None):
+        try:
+            from mpi4py import MPI
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise HybridVRError(f"MPIComm needs mpi4py and an MPI library: pip install 'hybridvr[mpi]' ({exc})") from None
+        self._MPI = MPI
+        self.comm = comm if comm is not None else MPI.COMM_WORLD
+        self.size = self.comm.Get_size()
+        self.local_ranks = [self.comm.Get_rank()]
+        if self.size > 1:
+            _abort_on_uncaught_exceptions(MPI)
+
+    def allreduce(self, values, op="sum"):
+        value = values[0]
+        array = np.asarray(value)
+        if op == "or":
+            array = array.astype(np.uint8)
+        result = np.empty_like(array)
+        self.comm.Allreduce(np.ascontiguousarray(array), result, op=getattr(self._MPI, _OPS[op]))
+        if op == "or":
+            result = result.astype(bool)
+        return result if isinstance(value, np.ndarray) else result.item()
+
+    def allgather(self, values):
+        return self.comm.allgather(values[0])
+
+    def alltoallv(self, sends):
+        return [self.comm.alltoall(list(sends[0]))]
+
+    def gather(self, values, root=0):
+        return self.comm.gather(values[0], root=root)
+
+    def barrier(self):
+        self.comm.Barrier()
+
+    @contextlib.contextmanager
+    def failures_end_the_job(self):
+        """An exception on this rank prints its message and aborts every rank, so a job
+        never hangs with the other ranks waiting in a collective (plain ``python``
+        scripts included, not only ``python -m mpi4py``)."""
+        try:
+            yield
+        except BaseException as exc:
+            code = 130 if isinstance(exc, KeyboardInterrupt) else 1
+            message = f"{type(exc).__name__}: {exc}"
+            sys.stderr.write(f"hybridvr: rank {self.rank} of {self.size}: {message}\n")
+            sys.stderr.flush()
+            self.comm.Abort(code)
+            raise  # pragma: no cover - Abort does not return
+
+    def __repr__(self):
+        return f"MPIComm(rank {self.rank} of {self.size})"
+
+
+def _abort_on_uncaught_exceptions(MPI):
+    """Under plain ``python`` an exception on one rank leaves the others waiting in a
+    collective forever; this excepthook aborts the job instead (as ``python -m mpi4py``)."""
+    if getattr(sys.excepthook, "_hybridvr_aborts", False):
+        return
+    previous = sys.excepthook
+
+    def hook(kind, value, tb):
+        previous(kind, value, tb)
+        sys.stderr.flush()
+        MPI.COMM_WORLD.Abort(130 if issubclass(kind, KeyboardInterrupt) else 1)
+
+    hook._hybridvr_aborts = True
+    sys.excepthook = hook

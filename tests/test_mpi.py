@@ -1,0 +1,65 @@
+"""The hybrid scheme under real MPI (mpiexec -n K, oversubscribed), compared with the
+serial image; and a failing rank ending the job. Skipped without mpi4py / mpiexec."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hybridvr
+from hybridvr.demo import demo_tets
+
+pytest.importorskip("mpi4py")
+MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
+pytestmark = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
+SCRIPT = Path(__file__).parent / "mpi_scripts" / "render_piece.py"
+
+
+def mpirun(ranks, *args, timeout=120):
+    process = subprocess.Popen([MPIEXEC, "-n", str(ranks), sys.executable, str(SCRIPT), *map(str, args)],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                               env={**os.environ, "OMP_NUM_THREADS": "1"})
+    try:
+        out, err = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        out, err = process.communicate()
+        pytest.fail(f"mpiexec -n {ranks} hung for {timeout} s:\n{err}")
+    return process.returncode, out, err
+
+
+def serial_image(small_elements, camera_kind="outside"):
+    d = demo_tets(n=9)
+    mesh = hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+    camera = (hybridvr.Camera.inside if camera_kind == "inside" else hybridvr.Camera.fit)(mesh.bounds)
+    return hybridvr.render(mesh, "density", camera=camera, width=48, height=40, samples=48,
+                           small_elements=small_elements).rgba
+
+
+@pytest.mark.parametrize("ranks, small_elements, camera", [(1, "drop", "outside"), (2, "drop", "outside"),
+                                                           (3, "nearest", "outside"), (4, "drop", "inside")])
+def test_mpi_image_equals_serial(tmp_path, ranks, small_elements, camera):
+    out = tmp_path / "image.npy"
+    code, _, err = mpirun(ranks, out, small_elements, -1, camera)
+    assert code == 0, err
+    assert np.load(out).tobytes() == serial_image(small_elements, camera).tobytes()
+    stats = json.loads(Path(str(out) + ".json").read_text())
+    assert len(stats["ranks"]) == ranks
+    assert (stats["samples_sent"] + stats["elements_sent"] > 0) == (ranks > 1)
+
+
+def test_a_failing_rank_ends_the_job_with_its_message(tmp_path):
+    code, _, err = mpirun(3, tmp_path / "x.npy", "drop", 1, timeout=60)
+    assert code != 0
+    assert "hybridvr: rank 1 of 3: FieldError: field 'nope' not found" in err
+
+
+def test_an_exception_outside_render_ends_the_job(tmp_path):
+    code, _, err = mpirun(3, tmp_path / "x.npy", "drop", -2, timeout=60)
+    assert code != 0 and "rank 1 fails outside render" in err
