@@ -1,5 +1,6 @@
 """Real meshes made by TetGen, Gmsh and OpenFOAM (../shared/data; skipped when absent)."""
 
+import os
 import pathlib
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 import hybridvr
 
-DATA = pathlib.Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = pathlib.Path(os.environ.get("HYBRIDVR_DATA", pathlib.Path(__file__).resolve().parents[2] / "shared" / "data"))
 meshio = pytest.importorskip("meshio")
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data is not here")
 
