@@ -507,6 +507,7 @@ def stage_text(stages):
 def markdown(report):
     meta = report["meta"]
     loads = [r["load"]["load1"] for r in report["results"] if "load" in r]
+    builds = {r["core_build"]["sha256"] for r in report["results"] if r.get("core_build")}
     lines = [
         f"hybridvr vs VTK, unstructured tets — {meta['date']} on {meta['machine']}",
         "",
@@ -536,6 +537,8 @@ def markdown(report):
             note = (note + "; " if note else "") + r["error"].splitlines()[0][:160]
         if not r.get("load", {}).get("quiet", True):
             note = (note + "; " if note else "") + f"machine busy (load {r['load']['load1']})"
+        if is_h and r.get("core_build") and len(builds) > 1:
+            note = (note + "; " if note else "") + f"core build {r['core_build']['sha256']}"
         if (r.get("other_cpu_share") or 0) > 0.05:
             note = ((note + "; " if note else "") + f"other processes used "
                     f"{100 * r['other_cpu_share']:.0f}% of the CPUs during this worker")

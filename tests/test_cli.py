@@ -88,3 +88,33 @@ def test_entry_point_help():
     result = subprocess.run([sys.executable, "-m", "hybridvr.cli", "demo", "--help"], capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 0 and "--samples" in result.stdout
+
+
+def test_simulate_prints_the_rank_table_and_writes_the_serial_image(tmp_path, capsys, mesh_file):
+    serial, simulated = tmp_path / "serial.npy", tmp_path / "sim.npy"
+    common = ["--size", "32x24", "--samples", "24"]
+    assert main(["render", str(mesh_file), *common, "-o", str(serial)]) == 0
+    assert main(["simulate", str(mesh_file), "--ranks", "5", *common, "-o", str(simulated)]) == 0
+    out = capsys.readouterr().out
+    assert "5 ranks" in out and "post-exchange" in out and "samples received" in out
+    assert np.load(serial).tobytes() == np.load(simulated).tobytes()
+    assert main(["simulate", "--ranks", "0", *common, "-o", str(simulated)]) == 2
+
+
+def test_render_under_mpiexec(tmp_path, mesh_file):
+    import os
+    import shutil
+
+    pytest.importorskip("mpi4py")
+    mpiexec = shutil.which("mpiexec") or os.path.join(os.path.dirname(sys.executable), "mpiexec")
+    if not os.path.exists(mpiexec):
+        pytest.skip("no mpiexec")
+    serial, parallel = tmp_path / "serial.npy", tmp_path / "parallel.npy"
+    common = ["--size", "32x24", "--samples", "24"]
+    assert main(["render", str(mesh_file), *common, "-o", str(serial)]) == 0
+    result = subprocess.run([mpiexec, "-n", "3", sys.executable, "-m", "hybridvr.cli", "render", str(mesh_file),
+                             *common, "-o", str(parallel), "--stats"], capture_output=True, text=True, timeout=120,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert result.returncode == 0, result.stderr
+    assert "3 ranks" in result.stdout
+    assert np.load(serial).tobytes() == np.load(parallel).tobytes()

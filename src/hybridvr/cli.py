@@ -1,4 +1,4 @@
-"""The ``hybridvr`` command: ``hybridvr demo`` and ``hybridvr render FILE.npz``."""
+"""The ``hybridvr`` command: ``demo``, ``render FILE.npz`` (also under mpiexec) and ``simulate``."""
 
 from __future__ import annotations
 
@@ -69,7 +69,52 @@ def build_parser():
     render.add_argument("--field", default=None, help="colour field (name, name:magnitude, name:x)")
     render.add_argument("--opacity-field", default=None, help="field that drives opacity (default: --field)")
     _add_view_options(render)
+    simulate = sub.add_parser(
+        "simulate", help="render on P virtual ranks and print the per-rank work",
+        description="Run the hybrid scheme on P simulated ranks in this process (SimulatedComm): print each "
+                    "rank's work and traffic and the imbalance, and write the image (identical to a serial render).")
+    simulate.add_argument("file", nargs="?", default=None, help="input .npz file (default: the demo data set)")
+    simulate.add_argument("--ranks", type=int, default=16, help="number of simulated ranks (default 16)")
+    simulate.add_argument("--tets", type=int, default=200_000, help="demo data size when no file is given")
+    simulate.add_argument("--field", default=None, help="colour field (name, name:magnitude, name:x)")
+    simulate.add_argument("--opacity-field", default=None, help="field that drives opacity (default: --field)")
+    _add_view_options(simulate)
+    simulate.set_defaults(output="simulate.png")
     return parser
+
+
+def _launcher_comm():
+    """MPIComm when started by mpiexec with more than one rank (else None)."""
+    import os
+
+    for variable in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE"):
+        if int(os.environ.get(variable, "1") or 1) > 1:
+            from .parallel import MPIComm
+
+            return MPIComm()
+    return None
+
+
+RANK_COLUMNS = ("elements_sampled", "elements_deferred", "samples_stage1", "samples_kept", "samples_received",
+                "samples_stage3", "samples_sent", "elements_sent", "bytes_sent", "sample_store_peak_bytes")
+
+
+def print_rank_table(stats, file=None):
+    """The per-rank work and traffic, and the imbalance, as a table (rich)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{len(stats['ranks'])} ranks")
+    table.add_column("rank", justify="right")
+    for column in RANK_COLUMNS:
+        table.add_column(column.replace("_", " "), justify="right")
+    for rank, row in enumerate(stats["ranks"]):
+        table.add_row(str(rank), *(f"{row[c]:,}" for c in RANK_COLUMNS))
+    console = Console(file=file or sys.stdout, width=200)
+    console.print(table)
+    imbalance = stats["imbalance"]
+    console.print(f"imbalance (max/mean work): stage 1 {imbalance['stage1']:.3f}, "
+                  f"post-exchange {imbalance['post_exchange']:.3f}")
 
 
 def _camera(args, bounds):
@@ -96,8 +141,8 @@ def _camera(args, bounds):
 
 @contextlib.contextmanager
 def _progress(message):
-    """A spinner on a terminal (renders take seconds); silent otherwise."""
-    if not sys.stderr.isatty():
+    """A spinner on a terminal (renders take seconds); silent otherwise or without a message."""
+    if message is None or not sys.stderr.isatty():
         yield lambda stage: None
         return
     from rich.console import Console
@@ -106,38 +151,56 @@ def _progress(message):
         yield lambda stage: status.update(f"{message}: {stage}")
 
 
-def _run(args):
+def _data(args):
+    """(mesh, colour field, opacity field, transfer function) of the command's data."""
     from .mesh import UnstructuredMesh
-    from .render import render
-    from .result import check_output_path
     from .transfer import TransferFunction
 
-    if args.command == "demo":
+    if args.command == "demo" or (args.command == "simulate" and args.file is None):
         from .demo import demo_tets
 
         data = demo_tets(target_tets=args.tets)
         mesh = UnstructuredMesh(data["points"], {"tetra": data["tetra"]}, point_data=data["point_data"],
                                 cell_data=data["cell_data"])
-        field, opacity_field = "density", None
         tf = TransferFunction(colormap=args.colormap or "turbo", range=(0.0, 0.8), opacity=DEMO_OPACITY)
-    else:
-        from .npz import load_npz
+        return mesh, getattr(args, "field", None) or "density", getattr(args, "opacity_field", None), tf, True
+    from .npz import load_npz
 
-        mesh = load_npz(args.file)
-        field, opacity_field = args.field, args.opacity_field
-        tf = TransferFunction(colormap=args.colormap or "viridis")
+    mesh = load_npz(args.file)
+    return mesh, args.field, args.opacity_field, TransferFunction(colormap=args.colormap or "viridis"), False
+
+
+def _run(args):
+    from .parallel import SimulatedComm
+    from .render import render
+    from .result import check_output_path
+
+    mesh, field, opacity_field, tf, is_demo = _data(args)
     camera = _camera(args, mesh.bounds)
-    if args.command == "demo" and args.camera == "outside" and args.zoom == 1.0:
+    if is_demo and args.camera == "outside" and args.zoom == 1.0:
         camera.zoom(1.3)  # the demo's blobs fill the frame better
+    if args.command == "simulate":
+        comm = SimulatedComm(args.ranks) if args.ranks >= 1 else None
+        if comm is None:
+            raise errors.InvalidParameterError(f"--ranks {args.ranks}: expected at least 1")
+        data = mesh
+    else:
+        comm = _launcher_comm()
+        data = mesh.split(comm.size)[comm.rank] if comm is not None else mesh
+    is_root = comm is None or comm.is_root()
     output = args.output or "render.png"
     check_output_path(output)
     width, height = args.size
-    with _progress(f"rendering {width}x{height}x{args.samples}") as progress:
-        result = render(mesh, field, opacity_field=opacity_field, camera=camera,
+    with _progress(f"rendering {width}x{height}x{args.samples}" if is_root else None) as progress:
+        result = render(data, field, opacity_field=opacity_field, camera=camera,
                         transfer_function=tf, width=width, height=height, samples=args.samples,
                         small_elements=args.small_elements, large_element_samples=args.large_element_samples,
-                        background=args.background, threads=args.threads, progress=progress)
+                        background=args.background, threads=args.threads, progress=progress, comm=comm)
+    if not is_root:
+        return
     result.save(output, transparent=args.transparent)
+    if args.command == "simulate" or (args.stats and len(result.stats["ranks"]) > 1):
+        print_rank_table(result.stats)
     if args.stats:
         print(json.dumps(result.stats, indent=2))
     print(f"wrote {output} ({width}x{height}, {sum(result.stats['seconds'].values()):.2f} s)", file=sys.stderr)
