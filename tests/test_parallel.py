@@ -111,3 +111,18 @@ def test_simulated_balance_on_a_demo_render():
     mesh = tet_mesh(10)
     result = hybridvr.render(mesh, width=96, height=96, samples=64, comm=SimulatedComm(4))
     assert result.stats["imbalance"]["post_exchange"] < 1.3
+
+
+@pytest.mark.parametrize("camera", ["outside", "inside"])
+def test_stage1_work_is_bounded_by_the_papers_bound(camera):
+    # A small element's box holds at most a lattice points, so stage 1 on a rank does at
+    # most (a + 1) x its element count (PAPER "Stage 1").
+    mesh, a = tet_mesh(12), 40
+    cam = (hybridvr.Camera.fit if camera == "outside" else hybridvr.Camera.inside)(mesh.bounds)
+    result = hybridvr.render(mesh, camera=cam, width=64, height=64, samples=64, large_element_samples=a,
+                             comm=SimulatedComm(8))
+    for piece, rank in zip(mesh.split(8), result.stats["ranks"]):
+        assert rank["samples_stage1"] + rank["elements_sampled"] <= (a + 1) * piece.num_cells
+    assert result.stats["elements_deferred"] > 0 and result.stats["samples_stage3"] > 0
+    if camera == "inside":
+        assert result.stats["elements_sent"] > 0
