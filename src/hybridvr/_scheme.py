@@ -70,16 +70,10 @@ class RankFrame:
     def tile_work(self):
         """Work per tile (num_tiles,): samples written here plus deferred elements' lattice
         points over the tiles their boxes cover (spread evenly over those tiles)."""
-        store = self.store
-        self.tile_samples = store.tile_sample_counts()
-        work = self.tile_samples.astype(np.float64)
-        for x0, x1, y0, y1, _, _, points in self.footprints:
-            tx = np.arange(x0 // 16, x1 // 16 + 1)
-            ty = np.arange(y0 // 16, y1 // 16 + 1)
-            if len(tx) and len(ty):
-                tiles = (ty[:, None] * store.tiles_x + tx[None, :]).ravel()
-                work[tiles] += points / len(tiles)
-        return work
+        self.tile_samples = self.store.tile_sample_counts()
+        element, tile, share = footprint_tiles(self.footprints, self.store.tiles_x)
+        weights = self.footprints[element, 6] * share
+        return self.tile_samples + np.bincount(tile, weights=weights, minlength=self.store.num_tiles)
 
     # --- stage 2: the exchange -----------------------------------------------------------
     def outgoing(self, owner_of_tile, size):
@@ -108,15 +102,13 @@ class RankFrame:
     def _elements_by_owner(self, owner_of_tile):
         """{rank: indices into self.deferred} of the deferred elements whose box overlaps
         that rank's tiles (other ranks only)."""
-        owner = owner_of_tile.reshape(-1, self.store.tiles_x)
-        by_owner = {}
-        for i, (x0, x1, y0, y1, *_rest) in enumerate(self.footprints):
-            if x0 > x1 or y0 > y1:
-                continue
-            for q in np.unique(owner[y0 // 16:y1 // 16 + 1, x0 // 16:x1 // 16 + 1]):
-                if q != self.rank:
-                    by_owner.setdefault(int(q), []).append(i)
-        return {q: np.asarray(v, dtype=np.int64) for q, v in by_owner.items()}
+        element, tile, _ = footprint_tiles(self.footprints, self.store.tiles_x)
+        owner = owner_of_tile[tile]
+        pairs = np.unique(np.stack([owner, element], axis=1), axis=0) if len(element) else np.zeros((0, 2), np.int64)
+        pairs = pairs[pairs[:, 0] != self.rank]
+        ranks, starts = np.unique(pairs[:, 0], return_index=True)
+        groups = np.split(pairs[:, 1], starts[1:])
+        return {int(q): g.astype(np.int64) for q, g in zip(ranks, groups)}
 
     def _element_packet(self, which):
         """The deferred elements `which` as a self-contained mesh: camera and world
@@ -124,13 +116,13 @@ class RankFrame:
         cells = self.deferred[which]
         offsets = self.piece.offsets
         starts, stops = offsets[cells], offsets[cells + 1]
-        node_lists = [self.piece.connectivity[a:b] for a, b in zip(starts, stops)]
-        flat = np.concatenate(node_lists)
-        nodes, local = np.unique(flat, return_inverse=True)
+        lengths = stops - starts
+        positions = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths) + np.repeat(starts, lengths)
+        nodes, local = np.unique(self.piece.connectivity[positions], return_inverse=True)
         packet = {
             "el_camera": self.camera_points[nodes], "el_world": self.piece.points[nodes],
             "el_connectivity": local.astype(np.int64).ravel(),
-            "el_offsets": np.concatenate([[0], np.cumsum(stops - starts)]).astype(np.int64),
+            "el_offsets": np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
             "el_types": self.piece.cell_types[cells],
         }
         for c, (values, per_node) in enumerate(self.fields):
@@ -215,6 +207,22 @@ class RankFrame:
         self.stats["samples_composited"] += stats["samples_composited"]
         self.stats["sample_store_peak_bytes"] = self.store.peak_bytes
         return own_tiles, tile_blocks(rgba, own_tiles, self.store.tiles_x)
+
+
+def footprint_tiles(footprints, tiles_x, size=16):
+    """The (element, tile) pairs of footprints (n, 7) [x0, x1, y0, y1, d0, d1, points]:
+    every tile each element's box overlaps, and 1 / (tiles it overlaps) per pair."""
+    valid = (footprints[:, 0] <= footprints[:, 1]) & (footprints[:, 2] <= footprints[:, 3])
+    index = np.flatnonzero(valid)
+    tx0, ty0 = footprints[index, 0] // size, footprints[index, 2] // size
+    nx = footprints[index, 1] // size - tx0 + 1
+    ny = footprints[index, 3] // size - ty0 + 1
+    count = nx * ny
+    element = np.repeat(index, count)
+    k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    dx, dy = k % np.repeat(nx, count), k // np.repeat(nx, count)
+    tile = (np.repeat(ty0, count) + dy) * tiles_x + np.repeat(tx0, count) + dx
+    return element, tile.astype(np.int64), 1.0 / np.repeat(count, count)
 
 
 def tile_blocks(image, tiles, tiles_x, size=16):
