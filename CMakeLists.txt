@@ -18,6 +18,7 @@ option(HYBRIDVR_SANITIZE "Build the core with AddressSanitizer + UBSan" OFF)
 
 # The core: plain C++ with no Python in it.
 add_library(hybridvr_core STATIC
+  src/core/cancel.cpp
   src/core/sample_store.cpp
   src/core/rasterize.cpp
   src/core/composite.cpp

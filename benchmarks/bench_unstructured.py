@@ -192,6 +192,48 @@ def wait_quiet(threshold, max_wait, poll=20.0):
 
 # ----------------------------------------------------------------------------- workers
 
+FROZEN_ENV = "HYBRIDVR_BENCH_FROZEN"
+
+
+def freeze_hybridvr(folder):
+    """Copy the hybridvr package as imported now (Python files + the compiled core) to
+    `folder`, so every worker of this run uses the same code even while src/ changes
+    (the editable install rebuilds on import).  Returns the folder to put on sys.path."""
+    import hybridvr
+    from hybridvr import _core
+
+    target = Path(folder) / "hybridvr"
+    shutil.copytree(Path(hybridvr.__file__).parent, target,
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    shutil.copy2(_core.__file__, target / Path(_core.__file__).name)
+    return Path(folder)
+
+
+def python_sources_sha(package_dir):
+    """sha256 prefix over the package's .py files (names and contents)."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in sorted(Path(package_dir).rglob("*.py")):
+        digest.update(str(path.relative_to(package_dir)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def import_frozen_hybridvr():
+    """Import hybridvr from the frozen copy named by $HYBRIDVR_BENCH_FROZEN, if set."""
+    folder = os.environ.get(FROZEN_ENV)
+    if folder:
+        # The editable install's import hook would redirect to src/ (and rebuild): drop it.
+        sys.meta_path[:] = [f for f in sys.meta_path
+                            if not type(f).__module__.startswith("_editable_skbc_")]
+        sys.path.insert(0, folder)
+    import hybridvr
+
+    if folder and not Path(hybridvr.__file__).resolve().is_relative_to(Path(folder).resolve()):
+        raise SystemExit(f"hybridvr came from {hybridvr.__file__}, not the frozen copy {folder}")
+    return hybridvr
+
+
 def make_camera(hybridvr, bounds, name):
     if name == "outside":
         return hybridvr.Camera.fit(bounds)  # direction (-1,-1,-1), view_up +z, 30 degrees
@@ -205,11 +247,12 @@ def worker_hybridvr(spec):
     if spec.get("memory_limit_gb"):
         limit = int(spec["memory_limit_gb"] * 2**30)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    import hybridvr
+    hybridvr = import_frozen_hybridvr()
     from hybridvr.transfer import default_unit_distance
 
     out = {"renderer": "hybridvr", "ok": False, "python": sys.executable,
-           "hybridvr_version": hybridvr.__version__, "core_build": core_build()}
+           "hybridvr_version": hybridvr.__version__, "core_build": core_build(),
+           "hybridvr_file": hybridvr.__file__}
     t0 = time.perf_counter()
     with np.load(spec["mesh"]) as z:
         points, tetra, density = z["points"], z["tetra"], z["density"]
@@ -610,6 +653,9 @@ def main(argv=None):
     p.add_argument("--vtk-python", help=f"interpreter with vtk (default: this one if it has vtk, "
                                         f"else {DEFAULT_VTK_PYTHON})")
     p.add_argument("--timeout", type=float, default=1800, help="seconds per hybridvr worker (1800)")
+    p.add_argument("--freeze", action=argparse.BooleanOptionalAction, default=True,
+                   help="copy hybridvr (Python + compiled core) once at the start and run every "
+                        "worker on that copy, so src/ edits during the run change nothing (on)")
     p.add_argument("--memory-limit-gb", type=float, default=20.0,
                    help="address-space limit of a hybridvr worker, 0 for none (20)")
     p.add_argument("--json", type=Path, default=DEFAULT_JSON, help=f"output JSON ({DEFAULT_JSON})")
@@ -651,6 +697,11 @@ def main(argv=None):
     scenes = plan(args)
     import hybridvr
 
+    frozen = freeze_hybridvr(work / "frozen") if args.freeze else None
+    hybrid_env = {"OMP_NUM_THREADS": str(args.threads)}
+    if frozen:
+        hybrid_env[FROZEN_ENV] = str(frozen)
+
     width, height = args.size
     meta = {
         "date": _dt.datetime.now().astimezone().isoformat(timespec="seconds"),
@@ -658,6 +709,9 @@ def main(argv=None):
         "python": sys.version.split()[0], "hybridvr_version": hybridvr.__version__,
         "vtk_python": vtk_python, "size": [width, height], "samples": args.samples,
         "threads": args.threads, "repeat": args.repeat, "load_threshold": args.load_threshold,
+        "frozen_hybridvr": bool(frozen),
+        "hybridvr_python_sha": python_sources_sha((frozen / "hybridvr") if frozen
+                                                  else Path(hybridvr.__file__).parent),
         "colormap": COLORMAP, "opacity": OPACITY, "unit_distance": "diagonal/100",
         "mesh": {"generator": "hybridvr.demo.demo_tets", "seed": SEED, "jitter": JITTER},
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
@@ -685,8 +739,7 @@ def main(argv=None):
                     "png": str(png), "result": str(work / f"{tag}_{renderer}.json")}
             if renderer == "hybridvr":
                 spec["memory_limit_gb"] = args.memory_limit_gb or None
-                r = run_worker("hybridvr", spec, args.timeout,
-                               env={"OMP_NUM_THREADS": str(args.threads)})
+                r = run_worker("hybridvr", spec, args.timeout, env=hybrid_env)
                 if r.get("ok"):
                     scene, hybrid = r["scene"], r
             else:

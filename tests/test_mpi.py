@@ -18,7 +18,7 @@ from hybridvr.demo import demo_tets
 pytest.importorskip("mpi4py")
 MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
 pytestmark = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
-SCRIPT = Path(__file__).parent / "mpi_scripts" / "render_piece.py"
+SCRIPT = Path(__file__).parent / "scripts" / "render_piece.py"
 
 
 def mpirun(ranks, *args, timeout=120):

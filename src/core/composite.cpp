@@ -1,5 +1,7 @@
 #include "composite.h"
 
+#include "cancel.h"
+
 #include <omp.h>
 
 #include <cmath>
@@ -149,6 +151,7 @@ void composite(const SampleStore& store, const Frame& frame, const CompositeOpti
   int64_t composited = 0, nans = 0, terminated = 0;
 #pragma omp parallel for schedule(dynamic, 4) reduction(+ : composited, nans, terminated)
   for (int64_t i = 0; i < n; ++i) {
+    if (cancel_requested()) continue;  // Ctrl-C: the caller raises once the loop is done
     CompositeStats local;
     composite_tile(store, frame, options, tau, (*tiles)[i], rgba, local);
     composited += local.samples_composited, nans += local.samples_nan, terminated += local.rays_terminated_early;

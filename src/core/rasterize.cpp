@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "cells/geometry.h"
+#include "cancel.h"
 #include "column.h"
 
 namespace hybridvr {
@@ -360,6 +361,7 @@ void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector
       return fps[a].d0 != fps[b].d0 ? fps[a].d0 < fps[b].d0 : a < b;
     });
     for (int64_t k = start[region]; k < start[region + 1]; ++k) {
+      if (cancel_requested()) break;  // Ctrl-C: the caller raises once the loop is done
       const int64_t i = binned[k];
       const Footprint& fp = fps[i];
       const PixelRect rect{std::max(fp.x0, rx0), std::min(fp.x1, rx0 + region_px - 1), std::max(fp.y0, ry0),

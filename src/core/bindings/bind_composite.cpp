@@ -41,10 +41,10 @@ nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, 
     if (t < 0 || t >= store.num_tiles()) throw std::invalid_argument("composite: tile index out of range");
   std::vector<float> rgba(size_t(frame.width) * frame.height * 4, 0.0f);
   CompositeStats stats;
-  {
-    nb::gil_scoped_release release;
+  run_cancellable([&] {
     composite(store, frame, o, tiles ? &tile_list : nullptr, rgba.data(), stats);
-  }
+    return 0;
+  });
   nb::dict d;
   d["samples_composited"] = stats.samples_composited;
   d["samples_nan"] = stats.samples_nan;

@@ -90,11 +90,7 @@ nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
   const Frame frame = frame_from_dict(frame_dict);
   const RasterOptions options = options_from(large_element_samples, nearest, opacity_table, opacity_domain, opacity_channel);
   RasterStats stats;
-  std::vector<int64_t> deferred;
-  {
-    nb::gil_scoped_release release;
-    deferred = rasterize_stage1(view, frame, options, store, stats);
-  }
+  std::vector<int64_t> deferred = run_cancellable([&] { return rasterize_stage1(view, frame, options, store, stats); });
   const size_t n = deferred.size();
   return nb::make_tuple(to_numpy(std::move(deferred), {n}), stats_dict(stats));
 }
@@ -106,11 +102,7 @@ nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
   const std::vector<int64_t> list = checked_elements(elements, view, "rasterize_stage3");
   std::vector<int32_t> own(tiles.data(), tiles.data() + tiles.size());
   RasterStats stats;
-  std::vector<uint8_t> wrote;
-  {
-    nb::gil_scoped_release release;
-    wrote = rasterize_stage3(view, frame, list, own, store, stats);
-  }
+  std::vector<uint8_t> wrote = run_cancellable([&] { return rasterize_stage3(view, frame, list, own, store, stats); });
   const size_t n = wrote.size();
   return nb::make_tuple(to_numpy(std::move(wrote), {n}), stats_dict(stats));
 }

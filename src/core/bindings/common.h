@@ -3,9 +3,11 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 
+#include <csignal>
 #include <cstdint>
 #include <vector>
 
+#include "cancel.h"
 #include "frame.h"
 #include "mesh_view.h"
 
@@ -39,6 +41,27 @@ inline Frame frame_from_dict(const nb::dict& d) {
 /// A transfer-function table over [domain[0], domain[1]].
 inline Table1D table_from(const float* entries, size_t count, std::pair<double, double> domain, int stride) {
   return Table1D(entries, int(count / stride), stride, domain.first, domain.second);
+}
+
+/// Runs f() without the GIL, with Ctrl-C / SIGTERM turned into a cancel flag the core
+/// polls; afterwards a SIGINT becomes KeyboardInterrupt and a SIGTERM is re-raised
+/// (so the process ends as the signal asks). f must return a value.
+template <class F>
+auto run_cancellable(F&& f) {
+  int received = 0;
+  auto result = [&] {
+    nb::gil_scoped_release release;
+    CancelScope scope;
+    auto r = f();
+    received = scope.received();
+    return r;
+  }();
+  if (received == SIGTERM) std::raise(SIGTERM);
+  if (received) {
+    PyErr_SetNone(PyExc_KeyboardInterrupt);
+    throw nb::python_error();
+  }
+  return result;
 }
 
 /// Wraps a std::vector in a numpy array that owns it.
