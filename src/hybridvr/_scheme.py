@@ -4,6 +4,7 @@ process plays, with a collective between steps (see hybridvr.parallel.comm)."""
 
 from __future__ import annotations
 
+import functools
 from collections import Counter
 from dataclasses import dataclass
 
@@ -61,11 +62,15 @@ class RankFrame:
         self.deferred, stats = _core.rasterize_stage1(
             self.store, self.mesh, s.core_frame, s.large_element_samples, s.nearest, s.tables.opacity_table,
             s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
-        self.footprints = _core.element_footprints(self.mesh, s.core_frame, self.deferred)
         for key in ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled"):
             self.stats[key] += stats[key]
         self.stats["samples_stage1"] += stats["samples_written"]
         self.stats["samples_overlapping"] += stats["overlapping_writes"]
+
+    @functools.cached_property
+    def footprints(self):
+        """Screen footprints (n, 7) of the deferred elements (only needed with 2+ ranks)."""
+        return _core.element_footprints(self.mesh, self.scene.core_frame, self.deferred)
 
     def tile_work(self):
         """Work per tile (num_tiles,): samples written here plus deferred elements' lattice
@@ -80,7 +85,7 @@ class RankFrame:
         """Messages to every rank: the samples of its tiles, and the deferred elements
         whose screen box overlaps its tiles."""
         messages = [None] * size
-        self.sent_elements = self._elements_by_owner(owner_of_tile)
+        self.sent_elements = self._elements_by_owner(owner_of_tile) if size > 1 else {}
         for q in range(size):
             tiles = np.flatnonzero(owner_of_tile == q).astype(np.int32)
             if q == self.rank or len(tiles) == 0:

@@ -268,8 +268,6 @@ def _image_partition(comm, ranks):
     """owner_of_tile (num_tiles,) int32, the same on every rank (hybridvr.parallel.partition)."""
     store = ranks[0].store
     if comm.size == 1:
-        for rank in ranks:
-            rank.tile_work()
         return np.zeros(store.num_tiles, dtype=np.int32)
     work = comm.allreduce([rank.tile_work() for rank in ranks], "sum")
     part_of_tile = partition.bisect_tiles(work.reshape(store.tiles_y, store.tiles_x), comm.size)
