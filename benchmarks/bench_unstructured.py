@@ -517,10 +517,10 @@ def plan(args):
 
     limits = {"projected": args.vtk_projected_max_tets, "raycast": args.vtk_max_tets,
               "zsweep": args.vtk_max_tets}
-    for target in args.tets:
-        for camera in args.cameras:
+    for target, cameras, vtk in args.tets:
+        for camera in cameras or args.cameras:
             add(target, camera, "hybridvr")
-            if not args.vtk:
+            if not (args.vtk and vtk):
                 continue
             for mapper in args.vtk_mappers:
                 if target <= limits[mapper]:
@@ -620,6 +620,27 @@ def machine_text():
     return f"{os.cpu_count()} cores ({cpu}), {mem:.0f} GiB RAM, {platform.system()} {platform.release()}"
 
 
+def parse_tets(text):
+    """``N[:camera,camera][:novtk]`` -> (N, cameras or None, vtk?)."""
+    head, *rest = text.split(":")
+    try:
+        target = int(head.replace("_", ""))
+    except ValueError:
+        target = 0
+    cameras, vtk = None, True
+    for part in rest:
+        if part == "novtk":
+            vtk = False
+        elif part and set(part.split(",")) <= {"outside", "inside"}:
+            cameras = part.split(",")
+        else:
+            target = 0
+    if target < 1:
+        raise argparse.ArgumentTypeError(
+            f"--tets {text!r}: expected N[:outside,inside][:novtk], e.g. 1000000 or 10000000:outside:novtk")
+    return target, cameras, vtk
+
+
 def parse_size(text):
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -631,8 +652,10 @@ def parse_size(text):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--tets", type=int, nargs="+", default=[1_000_000],
-                   help="target tet counts of demo_tets meshes (default 1000000)")
+    p.add_argument("--tets", type=parse_tets, nargs="+", default=[(1_000_000, None, True)],
+                   metavar="N[:CAMERAS][:novtk]",
+                   help="target tet counts of demo_tets meshes (default 1000000); an entry may "
+                        "name its own cameras and skip VTK, e.g. 10000000:outside:novtk")
     p.add_argument("--size", type=parse_size, default=(1024, 1024), help="WIDTHxHEIGHT (1024x1024)")
     p.add_argument("--samples", type=int, default=1000, help="hybridvr samples per ray (1000)")
     p.add_argument("--cameras", nargs="+", choices=["outside", "inside"], default=["outside", "inside"])
