@@ -560,8 +560,9 @@ def markdown(report):
         f"of each measurement {min(loads, default=0):.2f}-{max(loads, default=0):.2f} "
         f"(threshold {meta['load_threshold']})",
         "",
-        "hybridvr core build: " + ", ".join(sorted({f"{r['core_build']['sha256']} ({r['core_build']['mtime']})"
-                                                  for r in report["results"] if r.get("core_build")}))
+        "hybridvr core build: " + ", ".join(sorted(
+            {f"{r['core_build']['sha256']} ({r['core_build']['mtime']})"
+             for r in report["results"] if r.get("core_build")}))
         + (f"; VTK {meta['vtk_version']} with {meta.get('vtk_window')} on {meta.get('gl_renderer')}"
            if meta.get("vtk_version") else "; VTK not run"),
         "",
