@@ -201,7 +201,7 @@ class RankFrame:
 
     # --- composite ---------------------------------------------------------------------
     def composite(self, own_tiles):
-        """Composites this rank's tiles; returns (tiles, their 16 x 16 x 4 pixel blocks)."""
+        """Composites this rank's tiles; returns (tiles, their pixel blocks, TILE_SIZE^2 x 4 each)."""
         s = self.scene
         self.stats["samples_nearest"] += self.store.resolve_candidates()
         rgba, stats = _core.composite(
@@ -214,7 +214,7 @@ class RankFrame:
         return own_tiles, tile_blocks(rgba, own_tiles, self.store.tiles_x)
 
 
-def footprint_tiles(footprints, tiles_x, size=16):
+def footprint_tiles(footprints, tiles_x, size=_core.TILE_SIZE):
     """The (element, tile) pairs of footprints (n, 7) [x0, x1, y0, y1, d0, d1, points]:
     every tile each element's box overlaps, and 1 / (tiles it overlaps) per pair."""
     valid = (footprints[:, 0] <= footprints[:, 1]) & (footprints[:, 2] <= footprints[:, 3])
@@ -230,7 +230,7 @@ def footprint_tiles(footprints, tiles_x, size=16):
     return element, tile.astype(np.int64), 1.0 / np.repeat(count, count)
 
 
-def tile_blocks(image, tiles, tiles_x, size=16):
+def tile_blocks(image, tiles, tiles_x, size=_core.TILE_SIZE):
     """(n, size, size, C) blocks of `image` for `tiles` (zero-padded at the border)."""
     h, w = image.shape[:2]
     padded = np.zeros((-(-h // size) * size, -(-w // size) * size) + image.shape[2:], image.dtype)
@@ -240,7 +240,7 @@ def tile_blocks(image, tiles, tiles_x, size=16):
         if len(tiles) else np.zeros((0, size, size) + image.shape[2:], image.dtype)
 
 
-def assemble(blocks_by_rank, height, width, tiles_x, size=16):
+def assemble(blocks_by_rank, height, width, tiles_x, size=_core.TILE_SIZE):
     """The image (height, width, 4) from every rank's (tiles, blocks)."""
     tiles_y = -(-height // size)
     padded = np.zeros((tiles_y * size, tiles_x * size, 4), np.float32)

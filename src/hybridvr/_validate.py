@@ -98,16 +98,6 @@ def choice(value, name, options):
     return value
 
 
-def positive_float(value, name):
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} = {value!r}, expected a positive number") from None
-    if not (np.isfinite(number) and number > 0):
-        raise InvalidParameterError(f"{name} = {value!r}, expected a positive finite number")
-    return number
-
-
 def color3(value, name):
     """An RGB triple in [0, 1]."""
     array = np.asarray(value, dtype=np.float64) if value is not None else None
