@@ -156,7 +156,11 @@ class RankFrame:
         """Samples own and received deferred elements over this rank's tiles; returns
         the wrote flags to send back to each element's origin."""
         s = self.scene
-        self.samples_kept = int(self.store.count_samples()) - self.stats["samples_received"]
+        # Stage-1 samples that stayed here: those in own tiles (counted before the
+        # exchange when there was one), without rescanning the store.
+        tile_samples = getattr(self, "tile_samples", None)
+        self.samples_kept = int(tile_samples[own_tiles].sum()) if tile_samples is not None \
+            else self.stats["samples_stage1"]
         wrote_own, stats = _core.rasterize_stage3(self.store, self.mesh, s.core_frame, self.deferred, own_tiles)
         self._count_stage3(stats)
         self.wrote = wrote_own.astype(bool)
