@@ -20,6 +20,7 @@ option(HYBRIDVR_SANITIZE "Build the core with AddressSanitizer + UBSan" OFF)
 add_library(hybridvr_core STATIC
   src/core/cancel.cpp
   src/core/sample_store.cpp
+  src/core/footprint.cpp
   src/core/rasterize.cpp
   src/core/composite.cpp
 )

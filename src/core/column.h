@@ -20,15 +20,10 @@
 
 #include "cells/geometry.h"
 #include "exact.h"
+#include "footprint.h"
 #include "frame.h"
 
 namespace hybridvr {
-
-/// Inclusive rectangle of pixel indices.
-struct PixelRect {
-  int x0, x1, y0, y1;
-  bool empty() const { return x0 > x1 || y0 > y1; }
-};
 
 /// floor and ceil for values well inside the int range (callers clamp first).
 inline int floor_to_int(double x) {

@@ -1,7 +1,5 @@
 #include "rasterize.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,11 +7,10 @@
 #include "cells/geometry.h"
 #include "cancel.h"
 #include "column.h"
+#include "schedule.h"
 
 namespace hybridvr {
 namespace {
-
-constexpr double kLatticeEps = 1e-7;  // screen units: keeps lattice points on a box face
 
 /// One element's nodes (camera and world space, plus the centroid) and field values.
 template <class Shape>
@@ -246,7 +243,7 @@ template <class Shape>
 Footprint footprint_of(const MeshView& mesh, const Frame& frame, int64_t e, int64_t large_element_samples) {
   constexpr int n = Shape::num_nodes;
   const LoadedElement<Shape> el(mesh, e);
-  Footprint fp{0, -1, 0, -1, 0, -1, 0, Footprint::Culled};
+  Footprint fp = Footprint::culled();
   double lo[3], hi[3];
   for (int k = 0; k < 3; ++k) {
     lo[k] = hi[k] = el.cam[0][k];
@@ -262,39 +259,7 @@ Footprint footprint_of(const MeshView& mesh, const Frame& frame, int64_t e, int6
     fp.status = Footprint::Degenerate;
     return fp;
   }
-  const double zmin = lo[2], zmax = hi[2];
-  if (zmax < frame.near || zmin > frame.far) return fp;
-  // Screen box: under perspective, clip at the near plane first (points behind the eye
-  // do not project); the clipped hull's corners are nodes in front plus edge crossings.
-  double sx0 = std::numeric_limits<double>::infinity(), sx1 = -sx0, sy0 = sx0, sy1 = -sx0;
-  auto add = [&](double x, double y, double z) {
-    const double X = x * frame.x_scale(z) + frame.x_offset(), Y = y * frame.y_scale(z) + frame.y_offset();
-    sx0 = std::min(sx0, X), sx1 = std::max(sx1, X), sy0 = std::min(sy0, Y), sy1 = std::max(sy1, Y);
-  };
-  const double z_cut = frame.perspective ? frame.near : -std::numeric_limits<double>::infinity();
-  for (int i = 0; i < n; ++i) {
-    if (el.cam[i][2] >= z_cut) add(el.cam[i][0], el.cam[i][1], el.cam[i][2]);
-    for (int j = i + 1; j < n && zmin < z_cut; ++j) {
-      const double *a = el.cam[i], *b = el.cam[j];
-      if ((a[2] < z_cut) == (b[2] < z_cut)) continue;
-      const double t = (z_cut - a[2]) / (b[2] - a[2]);
-      add(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), z_cut);
-    }
-  }
-  const double dmin = frame.depth_of(std::max(zmin, frame.near)), dmax = frame.depth_of(zmax);
-  if (sx1 < -0.5 || sx0 > frame.width - 0.5 || sy1 < -0.5 || sy0 > frame.height - 0.5 ||
-      dmax < -0.5 || dmin > frame.samples - 0.5)
-    return fp;
-  fp.x0 = std::max(0, int(std::ceil(sx0 - kLatticeEps)));
-  fp.x1 = std::min(frame.width - 1, int(std::floor(sx1 + kLatticeEps)));
-  fp.y0 = std::max(0, int(std::ceil(sy0 - kLatticeEps)));
-  fp.y1 = std::min(frame.height - 1, int(std::floor(sy1 + kLatticeEps)));
-  fp.d0 = std::max(0, int(std::ceil(dmin - kLatticeEps)));
-  fp.d1 = std::min(frame.samples - 1, int(std::floor(dmax + kLatticeEps)));
-  if (fp.x0 <= fp.x1 && fp.y0 <= fp.y1 && fp.d0 <= fp.d1)
-    fp.lattice_points = int64_t(fp.x1 - fp.x0 + 1) * (fp.y1 - fp.y0 + 1) * (fp.d1 - fp.d0 + 1);
-  fp.status = fp.lattice_points > large_element_samples ? Footprint::Large : Footprint::Small;
-  return fp;
+  return hull_footprint(el.cam, n, frame, large_element_samples);
 }
 
 /// Nearest-rule candidate of an element that contains no sample: the lattice point
@@ -320,63 +285,25 @@ bool nearest_candidate(const MeshView& mesh, const Frame& frame, int64_t e, cons
   return true;
 }
 
-/// The scheduling shared by both stages: bins `elements` (with footprints `fps`) to the
-/// regions they overlap and samples region by region in parallel, one thread per
-/// region. Without a mask a region is a block of kBinTiles x kBinTiles tiles (fewer
-/// elements straddle a border and get sliced twice); with a mask, only tiles whose mask
-/// entry is set are sampled, one tile per region. wrote[i] is set when elements[i]
-/// filled a sample.
-constexpr int kBinTiles = 8;
-
+/// Rasterizes `elements` (footprints `fps`) with the shared region scheduling.
 void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
                      const std::vector<Footprint>& fps, const std::vector<char>* tile_mask,
                      SampleStore& store, std::vector<uint8_t>* wrote, RasterStats& stats) {
-  const int bin = tile_mask ? 1 : kBinTiles;
-  const int region_px = bin * kTileSize;
-  const int regions_x = (store.tiles_x() + bin - 1) / bin, regions_y = (store.tiles_y() + bin - 1) / bin;
-  const int num_regions = regions_x * regions_y;
-  std::vector<int64_t> start(num_regions + 1, 0);
-  auto for_each_region = [&](const Footprint& fp, auto&& f) {
-    if (fp.lattice_points == 0) return;
-    for (int ry = fp.y0 / region_px; ry <= fp.y1 / region_px; ++ry)
-      for (int rx = fp.x0 / region_px; rx <= fp.x1 / region_px; ++rx) {
-        const int region = ry * regions_x + rx;
-        if (!tile_mask || (*tile_mask)[region]) f(region);
-      }
-  };
-  for (size_t i = 0; i < elements.size(); ++i) for_each_region(fps[i], [&](int r) { ++start[r + 1]; });
-  for (int r = 0; r < num_regions; ++r) start[r + 1] += start[r];
-  std::vector<int64_t> binned(start[num_regions]);
-  std::vector<int64_t> fill(start.begin(), start.end() - 1);
-  for (size_t i = 0; i < elements.size(); ++i) for_each_region(fps[i], [&](int r) { binned[fill[r]++] = int64_t(i); });
-
   const ColumnSpace space = column_space(frame);
-  int64_t written = 0, overlaps = 0;
-#pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps)
-  for (int region = 0; region < num_regions; ++region) {
-    const int rx0 = (region % regions_x) * region_px, ry0 = (region / regions_x) * region_px;
-    // Front to back, so the bricks being written stay in cache (the order cannot change
-    // the result: values do not depend on it and overlaps are resolved by value).
-    std::sort(binned.begin() + start[region], binned.begin() + start[region + 1], [&](int64_t a, int64_t b) {
-      return fps[a].d0 != fps[b].d0 ? fps[a].d0 < fps[b].d0 : a < b;
-    });
-    for (int64_t k = start[region]; k < start[region + 1]; ++k) {
-      if (cancel_requested()) break;  // Ctrl-C: the caller raises once the loop is done
-      const int64_t i = binned[k];
-      const Footprint& fp = fps[i];
-      const PixelRect rect{std::max(fp.x0, rx0), std::min(fp.x1, rx0 + region_px - 1), std::max(fp.y0, ry0),
-                           std::min(fp.y1, ry0 + region_px - 1)};
-      int64_t n = 0;
-      dispatch_cell_type(mesh.cell_types[elements[i]], [&](auto shape) {
-        n = rasterize_element<decltype(shape)>(mesh, frame, space, elements[i], fp, rect, store, overlaps);
-      });
-      written += n;
-      if (n && wrote) __atomic_store_n(&(*wrote)[i], uint8_t(1), __ATOMIC_RELAXED);
-    }
-  }
-  stats.samples_written += written;
-  stats.overlapping_writes += overlaps;
-  store.add_overlapping_writes(overlaps);
+  SampleCounts counts;
+  sample_by_regions(fps, store.tiles_x(), store.tiles_y(), tile_mask, wrote, counts,
+                    [&](int64_t i, const PixelRect& rect, SampleCounts& c) {
+                      int64_t n = 0;
+                      dispatch_cell_type(mesh.cell_types[elements[i]], [&](auto shape) {
+                        n = rasterize_element<decltype(shape)>(mesh, frame, space, elements[i], fps[i], rect,
+                                                               store, c.overlaps);
+                      });
+                      c.written += n;
+                      return n > 0;
+                    });
+  stats.samples_written += counts.written;
+  stats.overlapping_writes += counts.overlaps;
+  store.add_overlapping_writes(counts.overlaps);
 }
 
 }  // namespace
@@ -442,13 +369,9 @@ std::vector<uint8_t> rasterize_stage3(const MeshView& mesh, const Frame& frame, 
 #pragma omp parallel for schedule(static, 256)
   for (int64_t i = 0; i < int64_t(elements.size()); ++i)
     fps[i] = element_footprint(mesh, frame, elements[i], std::numeric_limits<int64_t>::max());
-  std::vector<char> mask(store.num_tiles(), 0);
-  int64_t owned = 0;
-  for (int32_t t : own_tiles)
-    if (t >= 0 && t < store.num_tiles() && !mask[t]) mask[t] = 1, ++owned;
-  const bool all_tiles = owned == store.num_tiles();
+  const std::vector<char> mask = own_tile_mask(own_tiles, store.num_tiles());
   std::vector<uint8_t> wrote(elements.size(), 0);
-  sample_by_tiles(mesh, frame, elements, fps, all_tiles ? nullptr : &mask, store, &wrote, stats);
+  sample_by_tiles(mesh, frame, elements, fps, mask.empty() ? nullptr : &mask, store, &wrote, stats);
   return wrote;
 }
 

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "footprint.h"
 #include "frame.h"
 #include "mesh_view.h"
 #include "sample_store.h"
@@ -35,14 +36,6 @@ struct RasterStats {
   int64_t overlapping_writes = 0;    // a second element wrote an already written sample
   int64_t nearest_candidates = 0;
   int64_t nearest_filled = 0;
-};
-
-/// Screen footprint of one element: the lattice-point box it can touch, clamped to the grid.
-struct Footprint {
-  enum Status : uint8_t { Small, Large, Culled, Degenerate, Unsupported };
-  int32_t x0, x1, y0, y1, d0, d1;
-  int64_t lattice_points;  // lattice points inside the closed screen box, clamped
-  Status status;
 };
 
 /// Stage 1: samples the small elements of `mesh` into `store`; returns the local indices

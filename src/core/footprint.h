@@ -1,0 +1,32 @@
+// Screen-space footprints: the lattice-point box an element, brick or kernel sphere can
+// touch. Every sampler decides "small or large" (stage 1 or 3) and bins work to image
+// tiles from these boxes, so they are computed by one function.
+#pragma once
+#include <cstdint>
+
+#include "frame.h"
+
+namespace hybridvr {
+
+/// Inclusive rectangle of pixel indices.
+struct PixelRect {
+  int x0, x1, y0, y1;
+  bool empty() const { return x0 > x1 || y0 > y1; }
+};
+
+/// The lattice-point box something can touch, clamped to the sample grid.
+struct Footprint {
+  enum Status : uint8_t { Small, Large, Culled, Degenerate, Unsupported };
+  int32_t x0, x1, y0, y1, d0, d1;
+  int64_t lattice_points;  // lattice points inside the closed screen box, clamped
+  Status status;
+
+  static Footprint culled() { return Footprint{0, -1, 0, -1, 0, -1, 0, Culled}; }
+};
+
+/// Footprint of the convex hull of `n` camera-space points: under perspective the hull
+/// is clipped at the near plane first (points behind the eye do not project). Status is
+/// Large when the box holds more than `large_element_samples` lattice points.
+Footprint hull_footprint(const double (*points)[3], int n, const Frame& frame, int64_t large_element_samples);
+
+}  // namespace hybridvr
