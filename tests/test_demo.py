@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 import hybridvr.demo
-from hybridvr.demo import demo_density, demo_hexes, demo_tets, tet_volumes
+from hybridvr.curvilinear import CurvilinearGrid
+from hybridvr.demo import demo_curvilinear, demo_density, demo_hexes, demo_points, demo_tets, tet_volumes
+from hybridvr.points import PointCloud
 from hybridvr.errors import InvalidMeshError, InvalidParameterError
 
 # The 6 quadrilateral faces of a VTK hexahedron.
@@ -165,7 +167,58 @@ def test_tet_volumes():
     (lambda: demo_hexes(3, jitter=0.5), r"jitter = 0\.5: must be in \[0, 0\.5\)"),
     (lambda: demo_hexes(3, jitter=-0.1), r"jitter = -0\.1"),
     (lambda: demo_density(np.zeros((3, 2))), r"points: expected shape \(N, 3\)"),
+    (lambda: demo_curvilinear((2, 3, 2)), r"n = \(2, 3, 2\): must be \(nr, ntheta, nz\) integers with nr >= 2, "
+                                          r"ntheta >= 4, nz >= 2"),
+    (lambda: demo_curvilinear((1, 8, 2)), r"n = \(1, 8, 2\): must be"),
+    (lambda: demo_curvilinear((4, 8)), r"n = \(4, 8\): must be"),
+    (lambda: demo_curvilinear(8), r"n = 8: must be"),
+    (lambda: demo_curvilinear((4, 8.0, 4)), r"n = \(4, 8\.0, 4\): must be"),
+    (lambda: demo_points(0), r"n = 0: must be an integer >= 1"),
+    (lambda: demo_points(10.0), r"n = 10\.0: must be an integer"),
 ])
 def test_bad_parameters(call, match):
     with pytest.raises(InvalidParameterError, match=match):
         call()
+
+
+def test_curvilinear():
+    grid = demo_curvilinear()
+    assert isinstance(grid, CurvilinearGrid) and grid.dims == (24, 48, 24)
+    assert set(grid.point_data) == {"density"} and set(grid.cell_data) == {"region"}
+    np.testing.assert_array_equal(grid.point_data["density"], demo_density(grid.points.reshape(-1, 3)))
+    np.testing.assert_array_equal(np.unique(grid.cell_data["region"]), np.arange(8.0))
+    p = grid.points
+    assert (p[0, ..., :2] == 0).all() and not np.signbit(p[0, ..., :2]).any()  # the axis, +0.0
+    np.testing.assert_array_equal(p[:, -1], p[:, 0])  # the seam repeats the first layer exactly
+    r = np.linalg.norm(p[..., :2], axis=-1)
+    assert (np.diff(r, axis=0) > 0).all()  # radii increase outward
+    assert (np.diff(p[..., 2], axis=2) < 0).all()  # z decreases with k: left-handed
+    assert np.allclose(p[..., 2], p[:1, :1, :, 2])  # z depends on k only
+    assert max(abs(b) for b in grid.bounds) <= 1.0
+    # Seeded: the same arrays for a seed, others for another.
+    again = demo_curvilinear(seed=0)
+    np.testing.assert_array_equal(again.points, p)
+    assert not np.array_equal(demo_curvilinear(seed=1).points, p)
+    assert demo_curvilinear((2, 4, 2)).num_cells == 3
+
+
+def test_points():
+    cloud = demo_points()
+    assert isinstance(cloud, PointCloud) and cloud.num_points == 100_000 and cloud.radius is None
+    assert set(cloud.point_data) == {"density", "velocity"}
+    density, velocity = cloud.point_data["density"], cloud.point_data["velocity"]
+    assert density.shape == (100_000,) and velocity.shape == (100_000, 3)
+    assert np.isfinite(density).all() and np.isfinite(velocity).all()
+    assert 0 < density.min() and 0.5 < density.max() <= 1.05
+    assert np.abs(cloud.positions).max() <= 1.0
+    # Clustered: half the points lie within 0.25 of a cluster centre (3% of the box's volume).
+    centres = np.array([(-0.35, -0.30, 0.10), (0.40, 0.25, -0.20), (0.10, 0.45, 0.50), (0.05, -0.35, -0.50)])
+    nearest = np.min(np.linalg.norm(cloud.positions[:, None] - centres[None], axis=2), axis=1)
+    assert np.median(nearest) < 0.25
+    # Density is a smooth function of position: highest near the centres.
+    assert density[nearest < 0.02].mean() > 5 * density[nearest > 0.3].mean()
+    a, b = demo_points(2000, seed=5), demo_points(2000, seed=5)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.point_data["velocity"], b.point_data["velocity"])
+    assert not np.array_equal(demo_points(2000, seed=6).positions, a.positions)
+    assert demo_points(1).num_points == 1

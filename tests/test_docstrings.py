@@ -6,6 +6,7 @@ import importlib
 import pytest
 
 MODULES = ["hybridvr.camera", "hybridvr.mesh", "hybridvr.render", "hybridvr.transfer", "hybridvr.npz",
+           "hybridvr.points", "hybridvr.curvilinear",
            "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition"]
 
 

@@ -10,11 +10,15 @@ The flat public API::
 
 from . import errors
 from .camera import Camera, ViewFrame
+from .curvilinear import CurvilinearGrid
 from .mesh import UnstructuredMesh
+from .points import PointCloud
+from .rectilinear import RectilinearGrid
 from .render import render
 from .result import RenderResult
 from .transfer import TransferFunction
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "RenderResult", "TransferFunction", "UnstructuredMesh", "ViewFrame", "errors", "render"]
+__all__ = ["Camera", "CurvilinearGrid", "PointCloud", "RectilinearGrid", "RenderResult", "TransferFunction",
+           "UnstructuredMesh", "ViewFrame", "errors", "render"]

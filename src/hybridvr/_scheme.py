@@ -27,6 +27,10 @@ class Scene:
     nearest: bool
     early_termination: float
     background_depth: object
+    piece_sampler: type  # a class of hybridvr._pieces
+    bounds: tuple
+    reference: np.ndarray  # world point the direct path's coordinates are relative to
+    world_basis: np.ndarray  # (4, 3) eye - reference, right, up, forward
 
     @property
     def opacity_channel(self):
@@ -37,43 +41,31 @@ class Scene:
         return _core.SampleStore(f.width, f.height, f.samples, len(self.field_specs))
 
 
-def _mesh_arrays(camera_points, world_points, connectivity, offsets, cell_types, fields):
-    return _core.MeshArrays(np.ascontiguousarray(camera_points), np.ascontiguousarray(world_points),
-                            np.ascontiguousarray(connectivity), np.ascontiguousarray(offsets),
-                            np.ascontiguousarray(cell_types), [np.ascontiguousarray(v) for v, _ in fields],
-                            [per_node for _, per_node in fields])
-
-
 class RankFrame:
-    """One rank: its piece of the mesh, its sample store and its counters."""
+    """One rank: its piece (sampled by the piece's sampler, see hybridvr._pieces), its
+    sample store and its counters."""
 
     def __init__(self, rank, piece, scene, first_global_id):
-        self.rank, self.piece, self.scene, self.first_global_id = rank, piece, scene, first_global_id
-        self.fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
-        self.camera_points = scene.frame.world_to_camera(piece.points)
-        self.mesh = _mesh_arrays(self.camera_points, piece.points, piece.connectivity, piece.offsets,
-                                 piece.cell_types, self.fields)
+        self.rank, self.scene = rank, scene
+        self.sampler = scene.piece_sampler(piece, scene, first_global_id)
         self.store = scene.store()
         self.stats = Counter()
 
     # --- stage 1 ---------------------------------------------------------------------
     def stage1(self):
-        s = self.scene
-        self.deferred, stats = _core.rasterize_stage1(
-            self.store, self.mesh, s.core_frame, s.large_element_samples, s.nearest, s.tables.opacity_table,
-            s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
-        for key in ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled"):
-            self.stats[key] += stats[key]
-        self.stats["samples_stage1"] += stats["samples_written"]
-        self.stats["samples_overlapping"] += stats["overlapping_writes"]
+        self.sampler.stage1(self.store, self.stats)
+
+    @property
+    def deferred(self):
+        return self.sampler.deferred
 
     @functools.cached_property
     def footprints(self):
-        """Screen footprints (n, 7) of the deferred elements (only needed with 2+ ranks)."""
-        return _core.element_footprints(self.mesh, self.scene.core_frame, self.deferred)
+        """Screen footprints (n, 7) of the deferred items (only needed with 2+ ranks)."""
+        return self.sampler.footprints()
 
     def tile_work(self):
-        """Work per tile (num_tiles,): samples written here plus deferred elements' lattice
+        """Work per tile (num_tiles,): samples written here plus deferred items' lattice
         points over the tiles their boxes cover (spread evenly over those tiles)."""
         self.tile_samples = self.store.tile_sample_counts()
         element, tile, share = footprint_tiles(self.footprints, self.store.tiles_x)
@@ -82,7 +74,7 @@ class RankFrame:
 
     # --- stage 2: the exchange -----------------------------------------------------------
     def outgoing(self, owner_of_tile, size):
-        """Messages to every rank: the samples of its tiles, and the deferred elements
+        """Messages to every rank: the samples of its tiles, and the deferred items
         whose screen box overlaps its tiles."""
         messages = [None] * size
         self.sent_elements = self._elements_by_owner(owner_of_tile) if size > 1 else {}
@@ -98,14 +90,14 @@ class RankFrame:
                 self.stats["samples_sent"] += int(runs[:, 2].sum()) if len(runs) else 0
             elements = self.sent_elements.get(q, ())
             if len(elements):
-                message.update(self._element_packet(elements))
+                message.update(self.sampler.packet(elements))
                 self.stats["elements_sent"] += len(elements)
             messages[q] = message or None
             self.stats["bytes_sent"] += message_bytes(messages[q])
         return messages
 
     def _elements_by_owner(self, owner_of_tile):
-        """{rank: indices into self.deferred} of the deferred elements whose box overlaps
+        """{rank: indices into self.deferred} of the deferred items whose box overlaps
         that rank's tiles (other ranks only)."""
         element, tile, _ = footprint_tiles(self.footprints, self.store.tiles_x)
         owner = owner_of_tile[tile]
@@ -115,27 +107,8 @@ class RankFrame:
         groups = np.split(pairs[:, 1], starts[1:])
         return {int(q): g.astype(np.int64) for q, g in zip(ranks, groups)}
 
-    def _element_packet(self, which):
-        """The deferred elements `which` as a self-contained mesh: camera and world
-        points (the camera ones as computed here, so every rank samples identical bits)."""
-        cells = self.deferred[which]
-        offsets = self.piece.offsets
-        starts, stops = offsets[cells], offsets[cells + 1]
-        lengths = stops - starts
-        positions = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths) + np.repeat(starts, lengths)
-        nodes, local = np.unique(self.piece.connectivity[positions], return_inverse=True)
-        packet = {
-            "el_camera": self.camera_points[nodes], "el_world": self.piece.points[nodes],
-            "el_connectivity": local.astype(np.int64).ravel(),
-            "el_offsets": np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
-            "el_types": self.piece.cell_types[cells],
-        }
-        for c, (values, per_node) in enumerate(self.fields):
-            packet[f"el_field{c}"] = values[nodes] if per_node else values[cells]
-        return packet
-
     def incoming(self, messages):
-        """Merges received samples; keeps received elements for stage 3."""
+        """Merges received samples; keeps received items for stage 3."""
         self.received = []
         for source, message in enumerate(messages):
             if not message:
@@ -144,37 +117,22 @@ class RankFrame:
             if "runs" in message:
                 self.store.merge(message["runs"], message["values"], message["cand_ints"], message["cand_floats"])
                 self.stats["samples_received"] += int(message["runs"][:, 2].sum()) if len(message["runs"]) else 0
-            if "el_types" in message:
-                fields = [(message[f"el_field{c}"], per_node) for c, (_, per_node) in enumerate(self.fields)]
-                mesh = _mesh_arrays(message["el_camera"], message["el_world"], message["el_connectivity"],
-                                    message["el_offsets"], message["el_types"], fields)
-                self.received.append((source, mesh, len(message["el_types"])))
-                self.stats["elements_received"] += len(message["el_types"])
+            items = self.sampler.unpack(message)
+            if items is not None:
+                self.received.append((source, items))
+                self.stats["elements_received"] += len(items) if isinstance(items, list) else items[1]
 
     # --- stage 3 -------------------------------------------------------------------------
     def stage3(self, own_tiles):
-        """Samples own and received deferred elements over this rank's tiles; returns
-        the wrote flags to send back to each element's origin."""
-        s = self.scene
+        """Samples own and received deferred items over this rank's tiles; returns the
+        wrote flags to send back to each element's origin (nearest rule)."""
         # Stage-1 samples that stayed here: those in own tiles (counted before the
         # exchange when there was one), without rescanning the store.
         tile_samples = getattr(self, "tile_samples", None)
         self.samples_kept = int(tile_samples[own_tiles].sum()) if tile_samples is not None \
             else self.stats["samples_stage1"]
-        wrote_own, stats = _core.rasterize_stage3(self.store, self.mesh, s.core_frame, self.deferred, own_tiles)
-        self._count_stage3(stats)
-        self.wrote = wrote_own.astype(bool)
-        replies = {}
-        for source, mesh, count in self.received:
-            wrote, stats = _core.rasterize_stage3(self.store, mesh, s.core_frame, np.arange(count, dtype=np.int64),
-                                                  own_tiles)
-            self._count_stage3(stats)
-            replies[source] = {"wrote": wrote}
-        return replies
-
-    def _count_stage3(self, stats):
-        self.stats["samples_stage3"] += stats["samples_written"]
-        self.stats["samples_overlapping"] += stats["overlapping_writes"]
+        self.wrote, replies = self.sampler.stage3(self.store, own_tiles, getattr(self, "received", []), self.stats)
+        return {source: {"wrote": wrote} for source, wrote in replies.items()}
 
     def nearest_candidates(self, replies, owner_of_tile, size):
         """Candidates of deferred elements no rank could sample (nearest rule), as
@@ -184,11 +142,8 @@ class RankFrame:
             if message:
                 wrote[self.sent_elements[source]] |= message["wrote"].astype(bool)
         self.wrote = wrote
-        silent = self.deferred[~wrote]
         scratch = self.scene.store()
-        s = self.scene
-        _core.add_nearest_candidates(scratch, self.mesh, s.core_frame, silent, s.tables.opacity_table,
-                                     s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
+        self.sampler.add_nearest_candidates(scratch, self.deferred[~wrote])
         messages = [None] * size
         for q in range(size):
             tiles = np.flatnonzero(owner_of_tile == q).astype(np.int32)

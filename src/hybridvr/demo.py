@@ -8,6 +8,11 @@ random point of a ball of radius ``jitter`` grid spacings.  Should a move leave
 any Kuhn tet or hexahedron corner tet with under 5% of its regular volume, the
 moves of that cell's nodes are halved until none does, so every cell is valid
 for any seed.  Nodes on the box faces are not moved: the mesh fills the box.
+
+Two more data kinds have demos of their own, returned as objects rather than dicts:
+:func:`demo_curvilinear`, a left-handed body of revolution whose innermost cells
+collapse onto its axis (what real curvilinear grids look like), and
+:func:`demo_points`, Plummer-like clusters of particles.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ import numpy as np
 
 from hybridvr.errors import InvalidMeshError, InvalidParameterError
 
-__all__ = ["demo_density", "demo_hexes", "demo_tets", "tet_volumes"]
+__all__ = ["demo_curvilinear", "demo_density", "demo_hexes", "demo_points", "demo_tets", "tet_volumes"]
 
 # VTK hexahedron corner order as (dx, dy, dz) offsets in a grid cube.
 _HEX_CORNERS = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0),
@@ -214,6 +219,144 @@ def demo_hexes(n=40, *, seed=0, jitter=0.3):
     """
     points, hexes = _grid(n, seed, jitter)
     return _mesh(points, hexes, "hexahedron")
+
+
+def _jittered_stations(lo, hi, count, rng, amount=0.25):
+    """`count` increasing stations from lo to hi, interior ones moved by up to `amount` steps."""
+    stations = np.linspace(lo, hi, count)
+    stations[1:-1] += amount * (hi - lo) / (count - 1) * rng.uniform(-1.0, 1.0, count - 2)
+    return stations
+
+
+def demo_curvilinear(n=(24, 48, 24), *, seed=0):
+    """A curvilinear grid of a solid, twisted bulb: a body of revolution about the z axis.
+
+    Node (i, j, k) sits at cylindrical coordinates ``r = s_i R(z_k)``,
+    ``theta = 2 pi j / (ntheta - 1) + 0.25 z_k``, ``z_k``, with ``s_0 = 0`` (the
+    first node layer is the axis: cells ``i = 0`` collapse onto it, nodes 0 = 3 and
+    4 = 7) and ``z_k`` decreasing from 1 to -1, so the (i, j, k) ordering is
+    left-handed and every cell is inverted, as in many real grids. The layer
+    ``j = ntheta - 1`` repeats ``j = 0`` exactly (the seam). The profile is
+    ``R(z) = 0.9 (0.55 + 0.45 cos(pi z / 2))``; interior stations ``s_i`` and
+    ``z_k`` are moved at random (seeded) by up to a quarter step.
+
+    Parameters
+    ----------
+    n : (int, int, int), default (24, 48, 24)
+        Nodes (nr, ntheta, nz) along r, theta and z; nr >= 2, ntheta >= 4, nz >= 2.
+    seed : int, default 0
+        Seed of the station perturbation; the same seed gives identical arrays.
+
+    Returns
+    -------
+    hybridvr.curvilinear.CurvilinearGrid
+        (Not a dict, unlike :func:`demo_tets`.) Point field ``"density"``
+        (:func:`demo_density` at the nodes) and cell field ``"region"``, the octant
+        (0-7) of each cell's node average.
+
+    Examples
+    --------
+    >>> grid = demo_curvilinear((4, 9, 5))
+    >>> grid.dims, grid.num_cells
+    ((4, 9, 5), 96)
+    >>> bool((grid.points[0, :, :, :2] == 0).all())  # the axis
+    True
+    """
+    from .curvilinear import CurvilinearGrid
+
+    dims = tuple(n) if isinstance(n, (tuple, list)) else ()
+    if len(dims) != 3 or not all(isinstance(d, numbers.Integral) and not isinstance(d, bool) for d in dims) \
+            or dims[0] < 2 or dims[1] < 4 or dims[2] < 2:
+        raise InvalidParameterError(f"n = {n!r}: must be (nr, ntheta, nz) integers with nr >= 2, ntheta >= 4, nz >= 2")
+    nr, nt, nz = (int(d) for d in dims)
+    rng = np.random.default_rng(seed)
+    s = _jittered_stations(0.0, 1.0, nr, rng)
+    z = _jittered_stations(1.0, -1.0, nz, rng)  # decreasing: left-handed
+    theta = 2.0 * np.pi * np.arange(nt) / (nt - 1)
+    radius = 0.9 * (0.55 + 0.45 * np.cos(0.5 * np.pi * z))
+    angle = theta[:, None] + 0.25 * z[None, :]  # (nt, nz)
+    rr = s[:, None, None] * radius[None, None, :]  # (nr, 1, nz)
+    points = np.stack([rr * np.cos(angle)[None], rr * np.sin(angle)[None],
+                       np.broadcast_to(z, (nr, nt, nz))], axis=-1)
+    points[:, -1] = points[:, 0]  # close the seam exactly
+    points[0, :, :, :2] = 0.0  # exactly on the axis (no -0.0)
+    corners = [points[a:a + nr - 1, b:b + nt - 1, c:c + nz - 1] for a, b, c in _HEX_CORNERS]
+    centroid = np.mean(corners, axis=0).reshape(-1, 3)
+    region = ((centroid > 0) @ np.array([1, 2, 4])).astype(np.float64)
+    return CurvilinearGrid(points, point_data={"density": demo_density(points.reshape(-1, 3))},
+                           cell_data={"region": region})
+
+
+# Plummer-like clusters: centre, scale a, share of the points, bulk velocity, spin about z.
+_CLUSTERS = (((-0.35, -0.30, 0.10), 0.16, 0.40, (0.3, 0.1, 0.0), 1.5),
+             ((0.40, 0.25, -0.20), 0.22, 0.30, (-0.2, 0.0, 0.1), -1.0),
+             ((0.10, 0.45, 0.50), 0.08, 0.15, (0.0, -0.3, 0.0), 3.0),
+             ((0.05, -0.35, -0.50), 0.10, 0.15, (0.1, 0.2, -0.2), 2.0))
+
+
+def demo_points(n=100_000, *, seed=0):
+    """A point cloud of four Plummer-like clusters inside ``[-1, 1]^3``.
+
+    Each cluster's radii follow the Plummer profile (density proportional to
+    ``(1 + r^2 / a^2)^(-5/2)``), truncated where the cluster would leave the box;
+    points are drawn from :func:`numpy.random.default_rng` (`seed`) and stored
+    cluster by cluster.
+
+    Parameters
+    ----------
+    n : int, default 100_000
+        Number of points (>= 1).
+    seed : int, default 0
+        The same seed gives identical arrays.
+
+    Returns
+    -------
+    hybridvr.points.PointCloud
+        (Not a dict, unlike :func:`demo_tets`.) ``radius=None`` (estimated when
+        rendering); point fields ``"density"``, the smooth sum of the clusters'
+        Plummer densities scaled to about 1 at the densest centre, and
+        ``"velocity"`` (N, 3): each cluster's bulk velocity plus a spin about z and a
+        seeded random dispersion that falls off with radius.
+
+    Examples
+    --------
+    >>> cloud = demo_points(1000)
+    >>> cloud.num_points, cloud.point_data["velocity"].shape
+    (1000, (1000, 3))
+    >>> bool(max(abs(b) for b in cloud.bounds) <= 1.0)
+    True
+    """
+    from .points import PointCloud
+
+    n = _check_int(n, "n", 1)
+    rng = np.random.default_rng(seed)
+    centre = np.array([c[0] for c in _CLUSTERS])
+    scale = np.array([c[1] for c in _CLUSTERS])
+    share = np.array([c[2] for c in _CLUSTERS])
+    bulk = np.array([c[3] for c in _CLUSTERS])
+    spin = np.array([c[4] for c in _CLUSTERS])
+    label = np.repeat(np.arange(len(_CLUSTERS)), rng.multinomial(n, share / share.sum()))
+    r_max = 1.0 - np.abs(centre).max(axis=1)
+    inside = r_max**3 / (r_max**2 + scale**2) ** 1.5  # Plummer mass fraction within r_max
+    u = inside[label] * (1.0 - rng.random(n))  # in (0, inside]: inverse-CDF sampling
+    radius = scale[label] / np.sqrt(u ** (-2.0 / 3.0) - 1.0)
+    direction = rng.normal(size=(n, 3))
+    direction /= np.maximum(np.linalg.norm(direction, axis=1), 1e-300)[:, None]
+    offset = radius[:, None] * direction
+    positions = np.clip(centre[label] + offset, -1.0, 1.0)
+    density = _plummer_density(positions, centre, scale, share) / _plummer_density(centre, centre, scale, share).max()
+    swirl = spin[label][:, None] * np.stack([-offset[:, 1], offset[:, 0], np.zeros(n)], axis=1)
+    dispersion = 0.1 * (1.0 + (radius / scale[label]) ** 2) ** -0.25
+    velocity = bulk[label] + swirl + dispersion[:, None] * rng.normal(size=(n, 3))
+    return PointCloud(positions, {"density": density, "velocity": velocity})
+
+
+def _plummer_density(points, centre, scale, share):
+    out = np.zeros(len(points))
+    for c, a, m in zip(centre, scale, share):  # four terms, each vectorized over the points
+        r2 = np.sum((points - c) ** 2, axis=1)
+        out += m / a**3 * (1.0 + r2 / a**2) ** -2.5
+    return out
 
 
 def tet_volumes(points, tetra):

@@ -46,15 +46,19 @@ class SelectedField:
         return float(finite.min()), float(finite.max())
 
 
-def _scalar_from(values, name, component):
-    """A 1-D float64 view of a scalar field or of a vector field's component/magnitude."""
-    if values.ndim == 1:
+def _scalar_from(values, name, component, item_ndim=1):
+    """A float64 view of a scalar field or of a vector field's component/magnitude.
+
+    The first `item_ndim` axes index the points or cells (1 for meshes and clouds, 3
+    for grids); a vector field has one more axis, its components.
+    """
+    if values.ndim == item_ndim:
         if component is not None:
             raise FieldError(f"field {name!r} is a scalar; it has no component {component!r}")
         return np.asarray(values, dtype=np.float64)
-    k = values.shape[1]
+    k = values.shape[-1]
     if component in (None, "magnitude"):
-        return np.linalg.norm(np.asarray(values, dtype=np.float64), axis=1)
+        return np.linalg.norm(np.asarray(values, dtype=np.float64), axis=-1)
     index = {"x": 0, "y": 1, "z": 2}.get(component, component)
     try:
         index = int(index)
@@ -62,13 +66,14 @@ def _scalar_from(values, name, component):
         raise FieldError(f"field {name!r}: component {component!r}, expected magnitude, x, y, z or 0..{k - 1}") from None
     if not 0 <= index < k:
         raise FieldError(f"field {name!r}: component {index} out of range, it has {k} components")
-    return np.ascontiguousarray(values[:, index], dtype=np.float64)
+    return np.asarray(values[..., index], dtype=np.float64)
 
 
-def select_field(point_data, cell_data, spec):
+def select_field(point_data, cell_data, spec, item_ndim=1):
     """Find field `spec` ("name", "name:magnitude", "name:x", "name:1") among the data.
 
-    ``spec=None`` takes the first point field, else the first cell field.
+    ``spec=None`` takes the first point field, else the first cell field. The first
+    `item_ndim` axes of a field index its points or cells (3 for grids).
 
     Raises
     ------
@@ -88,7 +93,7 @@ def select_field(point_data, cell_data, spec):
     component = component or None
     for data, per_node in ((point_data, True), (cell_data, False)):
         if name in data:
-            return SelectedField(spec, _scalar_from(data[name], name, component), per_node)
+            return SelectedField(spec, _scalar_from(data[name], name, component, item_ndim), per_node)
     known = [*point_data, *cell_data]
     raise FieldError(f"field {name!r} not found; the data has {', '.join(map(repr, known)) or 'no fields'}")
 

@@ -1,6 +1,9 @@
 """The .npz layout ``hybridvr render`` reads, and its writer.
 
-An unstructured mesh in one ``.npz`` file (``numpy.savez``):
+One data set per ``.npz`` file (``numpy.savez``). An optional 0-d string entry ``kind``
+says which; without it the file is an unstructured mesh (the original layout).
+
+``kind = "unstructured"`` (the default)
 
 ``points``
     (N, 3) float coordinates.
@@ -10,6 +13,27 @@ An unstructured mesh in one ``.npz`` file (``numpy.savez``):
     (N,) or (N, c) node field NAME.
 ``cell_data/NAME``
     (M_total,) cell field NAME, cells numbered block by block in the order above.
+
+``kind = "curvilinear"`` (:class:`~hybridvr.curvilinear.CurvilinearGrid`)
+
+``points``
+    (ni, nj, nk, 3) float node coordinates.
+``point_data/NAME``, ``cell_data/NAME``
+    Fields shaped (ni, nj, nk)[, c] / (ni-1, nj-1, nk-1)[, c], or flat in C order.
+
+``kind = "points"`` (:class:`~hybridvr.points.PointCloud`)
+
+``positions``
+    (N, 3) float coordinates.
+``point_data/NAME``
+    (N,) or (N, c) field NAME.
+``radius`` (optional)
+    0-d (one radius for all) or (N,) positive radii; absent: estimated when rendering.
+``radius_factor`` (optional)
+    0-d float, default 2.0.
+
+``kind = "rectilinear"`` is reserved for :class:`RectilinearGrid`
+(``hybridvr.rectilinear``); its reader and writer go into ``_KINDS`` below.
 """
 
 from __future__ import annotations
@@ -19,18 +43,114 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InvalidMeshError, ReadError
+from .curvilinear import CurvilinearGrid
+from .errors import InvalidMeshError, InvalidParameterError, ReadError
 from .mesh import CELL_BLOCKS, UnstructuredMesh
+from .points import PointCloud
+
+
+def _fields(archive, prefix):
+    return {k.split("/", 1)[1]: archive[k] for k in archive.files if k.startswith(prefix)}
+
+
+def _require(archive, path, kind, key):
+    if key not in archive.files:
+        raise ReadError(f"{path}: kind {kind!r} needs a {key!r} array (has {sorted(archive.files)})")
+    return archive[key]
+
+
+def _read_unstructured(archive, path):
+    points = _require(archive, path, "unstructured", "points")
+    cells = {name: archive[name] for name in CELL_BLOCKS if name in archive.files}
+    if not cells:
+        raise ReadError(f"{path}: no cell block; expected one of {', '.join(CELL_BLOCKS)}")
+    return UnstructuredMesh(points, cells, point_data=_fields(archive, "point_data/"),
+                            cell_data=_fields(archive, "cell_data/"))
+
+
+def _read_curvilinear(archive, path):
+    points = _require(archive, path, "curvilinear", "points")
+    return CurvilinearGrid(points, point_data=_fields(archive, "point_data/"), cell_data=_fields(archive, "cell_data/"))
+
+
+def _read_points(archive, path):
+    positions = _require(archive, path, "points", "positions")
+    radius = archive["radius"] if "radius" in archive.files else None
+    factor = {}
+    if "radius_factor" in archive.files:
+        value = archive["radius_factor"]
+        if value.ndim != 0 or not np.issubdtype(value.dtype, np.number):
+            raise ReadError(f"{path}: 'radius_factor' has shape {value.shape} dtype {value.dtype}, expected a 0-d number")
+        factor["radius_factor"] = value.item()
+    return PointCloud(positions, _fields(archive, "point_data/"), radius, **factor)
+
+
+def _write_unstructured(mesh):
+    arrays = {"points": mesh.points}
+    for name, (code, k) in CELL_BLOCKS.items():
+        selected = mesh.cell_types == code
+        if selected.any():
+            starts = mesh.offsets[:-1][selected]
+            arrays[name] = mesh.connectivity[starts[:, None] + np.arange(k)]
+    order = np.concatenate([np.flatnonzero(mesh.cell_types == code) for code, _ in CELL_BLOCKS.values()])
+    arrays.update({f"point_data/{k}": v for k, v in mesh.point_data.items()})
+    arrays.update({f"cell_data/{k}": np.asarray(v)[order] for k, v in mesh.cell_data.items()})
+    return arrays
+
+
+def _write_curvilinear(grid):
+    dims = grid.dims
+    cells = tuple(d - 1 for d in dims)
+    arrays = {"kind": np.array("curvilinear"), "points": grid.points}
+    arrays.update({f"point_data/{k}": v.reshape(dims + v.shape[1:]) for k, v in grid.point_data.items()})
+    arrays.update({f"cell_data/{k}": v.reshape(cells + v.shape[1:]) for k, v in grid.cell_data.items()})
+    return arrays
+
+
+def _write_points(cloud):
+    arrays = {"kind": np.array("points"), "positions": cloud.positions,
+              "radius_factor": np.array(cloud.radius_factor)}
+    if cloud.radius is not None:
+        arrays["radius"] = np.asarray(cloud.radius, dtype=np.float64)
+    arrays.update({f"point_data/{k}": v for k, v in cloud.point_data.items()})
+    return arrays
+
+
+#: kind -> (class, reader, writer). "rectilinear" (hybridvr.rectilinear.RectilinearGrid) goes here.
+_KINDS = {
+    "unstructured": (UnstructuredMesh, _read_unstructured, _write_unstructured),
+    "curvilinear": (CurvilinearGrid, _read_curvilinear, _write_curvilinear),
+    "points": (PointCloud, _read_points, _write_points),
+}
+
+
+def _kind(archive, path):
+    if "kind" not in archive.files:
+        return "unstructured"
+    value = archive["kind"]
+    if value.ndim != 0 or value.dtype.kind not in "US":
+        raise ReadError(f"{path}: 'kind' has shape {value.shape} dtype {value.dtype}, expected a 0-d string")
+    kind = value.item()
+    kind = kind.decode("ascii", "replace") if isinstance(kind, bytes) else kind
+    if kind not in _KINDS:
+        raise ReadError(f"{path}: 'kind' = {kind!r}, expected one of {', '.join(map(repr, _KINDS))}")
+    return kind
 
 
 def load_npz(path):
-    """Read an :class:`UnstructuredMesh` stored in the layout above.
+    """Read the data set stored in the layout above.
+
+    Returns
+    -------
+    UnstructuredMesh, CurvilinearGrid or PointCloud
+        As the file's ``kind`` says (UnstructuredMesh when it has none).
 
     Raises
     ------
     ReadError
-        If the file is missing, is not an .npz archive, or lacks ``points`` or every
-        cell block. Malformed arrays raise InvalidMeshError naming ``FILE: array``.
+        If the file is missing, is not an .npz archive, has an unknown ``kind`` or
+        lacks an array its kind needs (naming the file and the key). Malformed
+        arrays raise InvalidMeshError naming ``FILE: array``.
 
     Examples
     --------
@@ -39,6 +159,9 @@ def load_npz(path):
     >>> np.savez(path, points=np.eye(4, 3), tetra=[[0, 1, 2, 3]], **{"point_data/f": np.arange(4.0)})
     >>> npz.load_npz(path).num_cells
     1
+    >>> np.savez(path, kind="points", positions=np.eye(3), radius=0.5)
+    >>> npz.load_npz(path)
+    PointCloud(3 points, radius=0.5, radius_factor=2, fields=[])
     """
     path = Path(path)
     if not path.is_file():
@@ -50,29 +173,38 @@ def load_npz(path):
     if not isinstance(archive, np.lib.npyio.NpzFile):
         raise ReadError(f"{path}: holds a single array, expected an .npz archive of named arrays")
     with archive:
-        keys = set(archive.files)
-        if "points" not in keys:
-            raise ReadError(f"{path}: no 'points' array (has {sorted(keys)})")
-        cells = {name: archive[name] for name in CELL_BLOCKS if name in keys}
-        if not cells:
-            raise ReadError(f"{path}: no cell block; expected one of {', '.join(CELL_BLOCKS)}")
-        point_data = {k.split("/", 1)[1]: archive[k] for k in archive.files if k.startswith("point_data/")}
-        cell_data = {k.split("/", 1)[1]: archive[k] for k in archive.files if k.startswith("cell_data/")}
+        _, reader, _ = _KINDS[_kind(archive, path)]
         try:
-            return UnstructuredMesh(archive["points"], cells, point_data=point_data, cell_data=cell_data)
+            return reader(archive, path)
         except InvalidMeshError as exc:
             raise InvalidMeshError(f"{path}: {exc}", array=exc.array, index=exc.index, value=exc.value) from None
+        except InvalidParameterError as exc:  # e.g. a stored radius_factor out of range
+            raise ReadError(f"{path}: {exc}") from None
 
 
-def save_npz(path, mesh):
-    """Write `mesh` (an UnstructuredMesh) in the layout above."""
-    arrays = {"points": mesh.points}
-    for name, (code, k) in CELL_BLOCKS.items():
-        selected = mesh.cell_types == code
-        if selected.any():
-            starts = mesh.offsets[:-1][selected]
-            arrays[name] = mesh.connectivity[starts[:, None] + np.arange(k)]
-    order = np.concatenate([np.flatnonzero(mesh.cell_types == code) for code, _ in CELL_BLOCKS.values()])
-    arrays.update({f"point_data/{k}": v for k, v in mesh.point_data.items()})
-    arrays.update({f"cell_data/{k}": np.asarray(v)[order] for k, v in mesh.cell_data.items()})
-    np.savez(path, **arrays)
+def save_npz(path, data):
+    """Write `data` (UnstructuredMesh, CurvilinearGrid or PointCloud) in the layout above.
+
+    Unstructured meshes are written without ``kind`` (the original layout); the other
+    kinds with it.
+
+    Raises
+    ------
+    InvalidParameterError
+        If `data` is not one of those kinds.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os, hybridvr.npz as npz
+    >>> from hybridvr.demo import demo_curvilinear
+    >>> path = os.path.join(tempfile.mkdtemp(), "grid.npz")
+    >>> npz.save_npz(path, demo_curvilinear((3, 5, 2)))
+    >>> npz.load_npz(path).dims
+    (3, 5, 2)
+    """
+    for cls, _, writer in _KINDS.values():
+        if isinstance(data, cls):
+            np.savez(path, **writer(data))
+            return
+    kinds = ", ".join(cls.__name__ for cls, _, _ in _KINDS.values())
+    raise InvalidParameterError(f"data: {type(data).__name__} is not a kind the .npz layout stores ({kinds})")

@@ -10,15 +10,21 @@ import time
 import numpy as np
 
 from . import _core, _validate
+from ._pieces import GridPiece, MeshPiece
 from ._scheme import RankFrame, Scene, assemble
 from .camera import MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidParameterError
 from .parallel import as_comm, partition
+from .curvilinear import CurvilinearGrid
 from .mesh import UnstructuredMesh
+from .rectilinear import RectilinearGrid
 from .result import RenderResult
 from .transfer import TransferFunction, default_unit_distance
 
-SAMPLERS = ("auto", "raster")
+SAMPLERS = ("auto", "raster", "direct")
+DATA_KINDS = (UnstructuredMesh, RectilinearGrid, CurvilinearGrid)
+#: The sampler ``sampler="auto"`` picks for each data kind.
+AUTO_SAMPLER = {UnstructuredMesh: "raster", RectilinearGrid: "direct", CurvilinearGrid: "raster"}
 SMALL_ELEMENT_RULES = ("nearest", "drop")
 
 
@@ -81,8 +87,8 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
 
     Parameters
     ----------
-    data : UnstructuredMesh
-        The data set.
+    data : UnstructuredMesh, RectilinearGrid or CurvilinearGrid
+        The data set (or, with a multi-rank `comm`, this rank's piece of it).
     field : str, optional
         Colour field: ``"name"``, or ``"name:magnitude"`` / ``"name:x"`` of a vector
         field. Default: the first point field, else the first cell field.
@@ -94,9 +100,11 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         Image size in pixels (1..32768).
     samples : int
         Samples per ray S (1..100000): depth slices uniform between near and far.
-    sampler : {'auto', 'raster'}
-        ``'raster'`` is 3D rasterization (PAPER "Sampler 1"); ``'auto'`` picks it
-        for unstructured meshes.
+    sampler : {'auto', 'raster', 'direct'}
+        ``'raster'`` is 3D rasterization (PAPER "Sampler 1"; grids rasterize as
+        hexahedra); ``'direct'`` samples a RectilinearGrid directly (cell lookup and
+        trilinear interpolation, bricks of cells as the work items). ``'auto'``:
+        direct for rectilinear grids, raster for unstructured and curvilinear data.
     opacity_field : str, optional
         Field that drives opacity (default: `field`).
     background : (3,) float in [0, 1]
@@ -162,21 +170,21 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     comm = as_comm(comm)
     guard = comm.failures_end_the_job() if hasattr(comm, "failures_end_the_job") else contextlib.nullcontext()
     with guard:
-        return _render(data, comm, field=field, camera=camera, tf=tf, width=width, height=height, samples=samples,
+        return _render(data, comm, sampler=sampler, field=field, camera=camera, tf=tf, width=width, height=height, samples=samples,
                        opacity_field=opacity_field, background=background, background_image=background_image,
                        background_depth=background_depth, large_element_samples=large_element_samples,
                        small_elements=small_elements, early_termination=early_termination, threads=threads,
                        progress=progress)
 
 
-def _render(data, comm, *, field, camera, tf, width, height, samples, opacity_field, background, background_image,
+def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, opacity_field, background, background_image,
             background_depth, large_element_samples, small_elements, early_termination, threads, progress):
-    pieces = _local_pieces(data, comm)
+    pieces, piece_sampler = _local_pieces(data, comm, sampler)
     seconds = _Stopwatch(progress)
     with seconds.stage("scene"):
         scene, first_ids, camera = _scene_pass(
             comm, pieces, field=field, opacity_field=opacity_field, tf=tf, camera=camera, width=width,
-            height=height, samples=samples, large_element_samples=large_element_samples,
+            height=height, samples=samples, large_element_samples=large_element_samples, piece_sampler=piece_sampler,
             nearest=small_elements == "nearest", early_termination=float(early_termination),
             background_depth=background_depth)
         ranks = [RankFrame(r, piece, scene, first_ids[r]) for r, piece in zip(comm.local_ranks, pieces)]
@@ -194,7 +202,7 @@ def _render(data, comm, *, field, camera, tf, width, height, samples, opacity_fi
                 rank.incoming(inbox)
         with seconds.stage("stage3"):
             replies = [rank.stage3(own_tiles[rank.rank]) for rank in ranks]
-            if scene.nearest:
+            if scene.nearest and piece_sampler.supports_nearest:
                 # A deferred element can still contain no sample (a sliver with a big box):
                 # its origin learns that from every rank that sampled it, then sends its
                 # candidate to the owner of the candidate's pixel.
@@ -216,23 +224,42 @@ def _render(data, comm, *, field, camera, tf, width, height, samples, opacity_fi
                         frame=scene.frame, camera=camera)
 
 
-def _local_pieces(data, comm):
-    """The pieces this process renders, one per local rank."""
+def _local_pieces(data, comm, sampler):
+    """The pieces this process renders, one per local rank, ready for `sampler`
+    (resolved from "auto"), and the piece-sampler class that samples them."""
     if isinstance(data, (list, tuple)):
-        if len(data) != comm.size or not all(isinstance(p, UnstructuredMesh) for p in data):
+        if len(data) != comm.size or not data or not all(type(p) is type(data[0]) for p in data):
             raise InvalidParameterError(
-                f"data: a list of {len(data)} pieces for {comm.size} ranks; expected one UnstructuredMesh per rank")
-        return [data[r] for r in comm.local_ranks]
-    if not isinstance(data, UnstructuredMesh):
-        raise InvalidParameterError(f"data: {type(data).__name__} is not a data kind hybridvr renders (UnstructuredMesh)")
-    if len(comm.local_ranks) == comm.size:  # the whole data set here: split it
-        return data.split(comm.size) if comm.size > 1 else [data]
-    return [data]  # under MPI each rank passes its own piece
+                f"data: a list of {len(data)} pieces for {comm.size} ranks; expected one piece per rank, all of one kind")
+        kind, pieces = type(data[0]), [data[r] for r in comm.local_ranks]
+    else:
+        kind = type(data)
+        if len(comm.local_ranks) == comm.size and comm.size > 1:  # the whole data set here: split it
+            pieces = data.split(comm.size) if kind in DATA_KINDS else None
+        else:  # serial, or under MPI each rank passes its own piece
+            pieces = [data]
+    if kind not in DATA_KINDS:
+        names = ", ".join(k.__name__ for k in DATA_KINDS)
+        raise InvalidParameterError(f"data: {kind.__name__} is not a data kind hybridvr renders ({names})")
+    sampler = AUTO_SAMPLER[kind] if sampler == "auto" else sampler
+    if sampler == "direct":
+        if kind is not RectilinearGrid:
+            raise InvalidParameterError(f"sampler='direct' samples RectilinearGrid data only, not {kind.__name__}; "
+                                        "use sampler='raster' or 'auto'")
+        return pieces, GridPiece
+    if kind is not UnstructuredMesh:  # grids rasterize as hexahedra, through the same code
+        pieces = [p.to_unstructured() for p in pieces]
+    return pieces, MeshPiece
 
 
-def _finite_range(selected):
-    finite = selected.values[np.isfinite(selected.values)]
-    return (float(finite.min()), float(finite.max())) if finite.size else (np.inf, -np.inf)
+def _finite_range_of(values):
+    """(min, max) over the finite values ((inf, -inf) if none), without copying when
+    every value is finite (grids can be large)."""
+    finite = np.isfinite(values)
+    if finite.all():
+        return (float(values.min()), float(values.max())) if values.size else (np.inf, -np.inf)
+    values = values[finite]
+    return (float(values.min()), float(values.max())) if values.size else (np.inf, -np.inf)
 
 
 def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height, samples, **options):
@@ -244,7 +271,7 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     specs = (color_spec,) if opacity_spec == color_spec else (color_spec, opacity_spec)
     ranges = []
     for spec in specs:
-        lows, highs = zip(*(_finite_range(piece.field(spec)) for piece in pieces))
+        lows, highs = zip(*(_finite_range_of(piece.field(spec).values) for piece in pieces))
         lo, hi = comm.allreduce(list(lows), "min"), comm.allreduce(list(highs), "max")
         if lo > hi:
             total = comm.allreduce([piece.field(spec).values.size for piece in pieces], "sum")
@@ -259,8 +286,10 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     frame = camera.frame(bounds, width, height, samples)
     tables = tf.tables(ranges[0], ranges[-1])
     unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
+    reference = np.asarray(lows, dtype=np.float64)
+    world_basis = np.ascontiguousarray(np.stack([frame.position - reference, frame.right, frame.up, frame.forward]))
     scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
-                  field_specs=specs, **options)
+                  field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, **options)
     return scene, first_ids, camera
 
 

@@ -11,4 +11,5 @@ NB_MODULE(_core, m) {
   hybridvr::bindings::bind_store(m);
   hybridvr::bindings::bind_raster(m);
   hybridvr::bindings::bind_composite(m);
+  hybridvr::bindings::bind_rectilinear(m);
 }

@@ -1,0 +1,211 @@
+#include "rectilinear.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "column.h"
+#include "schedule.h"
+
+namespace hybridvr {
+
+GridBlock GridBlock::sub_block(const int lo[3], const int hi[3]) const {
+  GridBlock b = *this;
+  for (int a = 0; a < 3; ++a) {
+    b.axis[a] = axis[a] + lo[a];
+    b.cells[a] = hi[a] - lo[a];
+    b.closed_hi[a] = closed_hi[a] && hi[a] == cells[a];
+  }
+  for (int c = 0; c < channels; ++c)
+    b.fields[c].values = fields[c].values + lo[0] * fields[c].stride[0] + lo[1] * fields[c].stride[1] +
+                         lo[2] * fields[c].stride[2];
+  return b;
+}
+
+int brick_edge(int cells) { return std::max(8, (cells + 15) / 16); }
+
+std::vector<GridBlock> grid_bricks(const GridBlock& grid) {
+  int edge[3], count[3];
+  for (int a = 0; a < 3; ++a) edge[a] = brick_edge(grid.cells[a]), count[a] = (grid.cells[a] + edge[a] - 1) / edge[a];
+  std::vector<GridBlock> bricks;
+  bricks.reserve(size_t(count[0]) * count[1] * count[2]);
+  for (int bk = 0; bk < count[2]; ++bk)
+    for (int bj = 0; bj < count[1]; ++bj)
+      for (int bi = 0; bi < count[0]; ++bi) {
+        const int at[3] = {bi, bj, bk};
+        int lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) lo[a] = at[a] * edge[a], hi[a] = std::min(grid.cells[a], lo[a] + edge[a]);
+        bricks.push_back(grid.sub_block(lo, hi));
+      }
+  return bricks;
+}
+
+namespace {
+
+/// A pixel's ray in world space: the sample at camera depth z is at base + z * dir.
+struct WorldRay {
+  double base[3], dir[3];
+};
+
+WorldRay world_ray(const ColumnSpace& space, const WorldRays& r, int w, int h) {
+  const double ax = space.ax(w), ay = space.ay(h);
+  WorldRay ray;
+  for (int k = 0; k < 3; ++k) {
+    const double lateral = ax * r.right[k] + ay * r.up[k];
+    ray.base[k] = space.perspective ? r.eye[k] : r.eye[k] + lateral;
+    ray.dir[k] = space.perspective ? lateral + r.forward[k] : r.forward[k];
+  }
+  return ray;
+}
+
+/// Whether coordinate p lies in the block's half-open extent along one axis.
+inline bool inside_axis(const GridBlock& b, int a, double p) {
+  const double hi = b.axis[a][b.cells[a]];
+  return p >= b.axis[a][0] && (p < hi || (b.closed_hi[a] && p == hi));
+}
+
+/// Index of the cell holding p along one axis, walking from the previous one (samples
+/// along a ray move monotonically, so this is O(1) per sample).
+inline int walk_cell(const double* axis, int cells, double p, int i) {
+  while (i + 1 < cells && p >= axis[i + 1]) ++i;
+  while (i > 0 && p < axis[i]) --i;
+  return i;
+}
+
+/// The per-brick kernel: writes the samples the brick owns inside `rect`.
+int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRays& rays, const Footprint& fp,
+                     const PixelRect& rect, SampleStore& store) {
+  // 1 / cell length per axis, so a sample's weights cost a multiply, not a divide.
+  thread_local std::vector<double> inv_length[3];
+  for (int a = 0; a < 3; ++a) {
+    inv_length[a].resize(b.cells[a]);
+    for (int i = 0; i < b.cells[a]; ++i) inv_length[a][i] = 1.0 / (b.axis[a][i + 1] - b.axis[a][i]);
+  }
+  int64_t written = 0;
+  float values[kMaxChannels];
+  for (int h = rect.y0; h <= rect.y1; ++h)
+    for (int w = rect.x0; w <= rect.x1; ++w) {
+      const WorldRay ray = world_ray(space, rays, w, h);
+      // Depths where the ray is inside the brick's box (the slab test), widened by a
+      // sample on each side: the exact per-sample test below decides.
+      double z0 = -std::numeric_limits<double>::infinity(), z1 = -z0;
+      bool misses = false;
+      for (int a = 0; a < 3; ++a) {
+        const double lo = b.axis[a][0], hi = b.axis[a][b.cells[a]];
+        if (ray.dir[a] == 0.0) {
+          misses |= ray.base[a] < lo || ray.base[a] > hi;
+          continue;
+        }
+        double t0 = (lo - ray.base[a]) / ray.dir[a], t1 = (hi - ray.base[a]) / ray.dir[a];
+        if (t0 > t1) std::swap(t0, t1);
+        z0 = std::max(z0, t0), z1 = std::min(z1, t1);
+      }
+      if (misses || !(z0 <= z1)) continue;
+      const double s_lo = std::max(double(fp.d0), std::floor(space.depth_of(z0)));
+      const double s_hi = std::min(double(fp.d1), std::ceil(space.depth_of(z1)));
+      if (s_lo > s_hi) continue;
+      const int tile = store.tile_of(w, h);
+      const int in_slice = (h % kTileSize) * kTileSize + w % kTileSize;
+      int cell[3] = {-1, -1, -1};
+      for (int s = int(s_lo), s_last = int(s_hi); s <= s_last;) {
+        const int chunk = s / kChunkDepth;
+        const int chunk_end = std::min(s_last, chunk * kChunkDepth + kChunkDepth - 1);
+        float* brick_memory = nullptr;
+        for (; s <= chunk_end; ++s) {
+          const double z = space.slice_z(s);
+          const double p[3] = {ray.base[0] + z * ray.dir[0], ray.base[1] + z * ray.dir[1], ray.base[2] + z * ray.dir[2]};
+          if (!inside_axis(b, 0, p[0]) || !inside_axis(b, 1, p[1]) || !inside_axis(b, 2, p[2])) continue;
+          double f[3];
+          for (int a = 0; a < 3; ++a) {
+            const double* axis = b.axis[a];
+            cell[a] = cell[a] < 0 ? std::clamp(int(std::upper_bound(axis, axis + b.cells[a] + 1, p[a]) - axis) - 1, 0,
+                                               b.cells[a] - 1)
+                                  : walk_cell(axis, b.cells[a], p[a], cell[a]);
+            f[a] = std::clamp((p[a] - axis[cell[a]]) * inv_length[a][cell[a]], 0.0, 1.0);
+          }
+          for (int c = 0; c < b.channels; ++c) {
+            const GridField& field = b.fields[c];
+            const double* v = field.values + cell[0] * field.stride[0] + cell[1] * field.stride[1] +
+                              cell[2] * field.stride[2];
+            double value = v[0];
+            if (field.per_node) {
+              const int64_t sx = field.stride[0], sy = field.stride[1], sz = field.stride[2];
+              const double c00 = v[0] + f[0] * (v[sx] - v[0]);
+              const double c10 = v[sy] + f[0] * (v[sy + sx] - v[sy]);
+              const double c01 = v[sz] + f[0] * (v[sz + sx] - v[sz]);
+              const double c11 = v[sz + sy] + f[0] * (v[sz + sy + sx] - v[sz + sy]);
+              const double c0 = c00 + f[1] * (c10 - c00), c1 = c01 + f[1] * (c11 - c01);
+              value = c0 + f[2] * (c1 - c0);
+            }
+            values[c] = value == value ? float(value) : std::numeric_limits<float>::quiet_NaN();
+          }
+          if (!brick_memory) brick_memory = store.touch_brick(tile, chunk);
+          written += store_sample(brick_memory, (s % kChunkDepth) * kTileSize * kTileSize + in_slice, b.channels,
+                                  values);
+        }
+      }
+    }
+  return written;
+}
+
+void sample_bricks(const std::vector<GridBlock>& bricks, const std::vector<int64_t>& which,
+                   const std::vector<Footprint>& fps, const Frame& frame, const WorldRays& rays,
+                   const std::vector<char>* tile_mask, SampleStore& store, DirectStats& stats) {
+  const ColumnSpace space = column_space(frame);
+  SampleCounts counts;
+  sample_by_regions(fps, store.tiles_x(), store.tiles_y(), tile_mask, nullptr, counts,
+                    [&](int64_t i, const PixelRect& rect, SampleCounts& c) {
+                      const int64_t n = sample_brick(bricks[which[i]], space, rays, fps[i], rect, store);
+                      c.written += n;
+                      return n > 0;
+                    });
+  stats.samples_written += counts.written;
+}
+
+}  // namespace
+
+Footprint brick_footprint(const GridBlock& b, const Frame& frame, const WorldRays& rays,
+                          int64_t large_element_samples) {
+  double corners[8][3];
+  for (int n = 0; n < 8; ++n) {
+    double p[3];
+    for (int a = 0; a < 3; ++a) p[a] = b.axis[a][(n >> a) & 1 ? b.cells[a] : 0] - rays.eye[a];
+    corners[n][0] = p[0] * rays.right[0] + p[1] * rays.right[1] + p[2] * rays.right[2];
+    corners[n][1] = p[0] * rays.up[0] + p[1] * rays.up[1] + p[2] * rays.up[2];
+    corners[n][2] = p[0] * rays.forward[0] + p[1] * rays.forward[1] + p[2] * rays.forward[2];
+  }
+  return hull_footprint(corners, 8, frame, large_element_samples);
+}
+
+std::vector<int64_t> direct_stage1(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,
+                                   int64_t large_element_samples, SampleStore& store, DirectStats& stats) {
+  const int64_t n = int64_t(bricks.size());
+  std::vector<Footprint> fps(n);
+#pragma omp parallel for schedule(static, 64)
+  for (int64_t i = 0; i < n; ++i) fps[i] = brick_footprint(bricks[i], frame, rays, large_element_samples);
+  std::vector<int64_t> small, deferred;
+  std::vector<Footprint> small_fps;
+  for (int64_t i = 0; i < n; ++i) {
+    if (fps[i].status == Footprint::Culled || fps[i].lattice_points == 0) ++stats.bricks_culled;
+    else if (fps[i].status == Footprint::Large) deferred.push_back(i);
+    else small.push_back(i), small_fps.push_back(fps[i]);
+  }
+  stats.bricks_sampled += int64_t(small.size());
+  stats.bricks_deferred += int64_t(deferred.size());
+  sample_bricks(bricks, small, small_fps, frame, rays, nullptr, store, stats);
+  return deferred;
+}
+
+void direct_stage3(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,
+                   const std::vector<int32_t>& own_tiles, SampleStore& store, DirectStats& stats) {
+  const int64_t n = int64_t(bricks.size());
+  std::vector<Footprint> fps(n);
+  std::vector<int64_t> all(n);
+#pragma omp parallel for schedule(static, 64)
+  for (int64_t i = 0; i < n; ++i)
+    fps[i] = brick_footprint(bricks[i], frame, rays, std::numeric_limits<int64_t>::max()), all[i] = i;
+  const std::vector<char> mask = own_tile_mask(own_tiles, store.num_tiles());
+  sample_bricks(bricks, all, fps, frame, rays, mask.empty() ? nullptr : &mask, store, stats);
+}
+
+}  // namespace hybridvr

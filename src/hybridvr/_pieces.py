@@ -1,0 +1,167 @@
+"""How one rank's piece is sampled: one class per sampler, with the same steps.
+
+Every sampler turns its piece into work items (elements for rasterization, bricks of
+cells for the direct path, kernel points for the kernel sampler) and offers:
+
+- ``stage1(store, stats)``: samples the small items, keeps the large ones in ``deferred``;
+- ``footprints()``: screen boxes (n, 7) of the deferred items (for the image partition);
+- ``packet(which)``: deferred items ``which`` as a self-contained message;
+- ``unpack(message)``: the received items of a message (or None);
+- ``stage3(store, own_tiles, received, stats)``: samples own deferred and received
+  items over the rank's own tiles.
+
+:class:`hybridvr._scheme.RankFrame` runs these around the exchange, whatever the sampler.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+
+
+def _count(stats, core_stats, stage):
+    for key in ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled"):
+        stats[key] += core_stats.get(key, 0)
+    stats["samples_" + stage] += core_stats["samples_written"]
+    stats["samples_overlapping"] += core_stats.get("overlapping_writes", 0)
+
+
+def _mesh_arrays(camera_points, world_points, connectivity, offsets, cell_types, fields):
+    return _core.MeshArrays(np.ascontiguousarray(camera_points), np.ascontiguousarray(world_points),
+                            np.ascontiguousarray(connectivity), np.ascontiguousarray(offsets),
+                            np.ascontiguousarray(cell_types), [np.ascontiguousarray(v) for v, _ in fields],
+                            [per_node for _, per_node in fields])
+
+
+class MeshPiece:
+    """An unstructured piece, rasterized (PAPER "Sampler 1"); items are its cells."""
+
+    supports_nearest = True
+
+    def __init__(self, piece, scene, first_global_id):
+        self.piece, self.scene, self.first_global_id = piece, scene, first_global_id
+        self.fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
+        self.camera_points = scene.frame.world_to_camera(piece.points)
+        self.mesh = _mesh_arrays(self.camera_points, piece.points, piece.connectivity, piece.offsets,
+                                 piece.cell_types, self.fields)
+
+    def stage1(self, store, stats):
+        s = self.scene
+        self.deferred, core_stats = _core.rasterize_stage1(
+            store, self.mesh, s.core_frame, s.large_element_samples, s.nearest, s.tables.opacity_table,
+            s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
+        _count(stats, core_stats, "stage1")
+
+    def footprints(self):
+        return _core.element_footprints(self.mesh, self.scene.core_frame, self.deferred)
+
+    def packet(self, which):
+        """The deferred elements `which` as a self-contained mesh: camera and world
+        points (the camera ones as computed here, so every rank samples identical bits)."""
+        cells = self.deferred[which]
+        offsets = self.piece.offsets
+        starts, stops = offsets[cells], offsets[cells + 1]
+        lengths = stops - starts
+        positions = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths) + np.repeat(starts, lengths)
+        nodes, local = np.unique(self.piece.connectivity[positions], return_inverse=True)
+        packet = {
+            "el_camera": self.camera_points[nodes], "el_world": self.piece.points[nodes],
+            "el_connectivity": local.astype(np.int64).ravel(),
+            "el_offsets": np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+            "el_types": self.piece.cell_types[cells],
+        }
+        for c, (values, per_node) in enumerate(self.fields):
+            packet[f"el_field{c}"] = values[nodes] if per_node else values[cells]
+        return packet
+
+    def unpack(self, message):
+        if "el_types" not in message:
+            return None
+        fields = [(message[f"el_field{c}"], per_node) for c, (_, per_node) in enumerate(self.fields)]
+        mesh = _mesh_arrays(message["el_camera"], message["el_world"], message["el_connectivity"],
+                            message["el_offsets"], message["el_types"], fields)
+        return mesh, len(message["el_types"])
+
+    def stage3(self, store, own_tiles, received, stats):
+        """Returns (wrote flags of own deferred elements, {source: wrote flags of its elements})."""
+        frame = self.scene.core_frame
+        wrote_own, core_stats = _core.rasterize_stage3(store, self.mesh, frame, self.deferred, own_tiles)
+        _count(stats, core_stats, "stage3")
+        replies = {}
+        for source, (mesh, count) in received:
+            wrote, core_stats = _core.rasterize_stage3(store, mesh, frame, np.arange(count, dtype=np.int64), own_tiles)
+            _count(stats, core_stats, "stage3")
+            replies[source] = wrote
+        return wrote_own.astype(bool), replies
+
+    def add_nearest_candidates(self, store, elements):
+        s = self.scene
+        _core.add_nearest_candidates(store, self.mesh, s.core_frame, elements, s.tables.opacity_table,
+                                     s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
+
+
+class GridPiece:
+    """A rectilinear grid block, sampled directly; items are bricks of cells."""
+
+    supports_nearest = False
+
+    def __init__(self, piece, scene, first_global_id):
+        self.scene = scene
+        reference, hi = scene.reference, np.asarray(scene.bounds[1::2])
+        # Node coordinates relative to the scene's reference point, like the rays.
+        self.axes = [np.ascontiguousarray(a - r) for a, r in zip(piece.axes, reference)]
+        # The grid's far faces belong to the blocks that reach them (half-open elsewhere).
+        self.closed = [bool(a[-1] == h) for a, h in zip(piece.axes, hi)]
+        self.fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
+        self.grid = _core.GridArrays(*self.axes, [v for v, _ in self.fields], [p for _, p in self.fields], self.closed)
+        self.cells = [len(a) - 1 for a in self.axes]
+
+    def stage1(self, store, stats):
+        s = self.scene
+        self.deferred, core_stats = _core.direct_stage1(store, self.grid, s.core_frame, s.world_basis,
+                                                        s.large_element_samples)
+        _count(stats, core_stats, "stage1")
+
+    def footprints(self):
+        return _core.brick_footprints(self.grid, self.scene.core_frame, self.scene.world_basis, self.deferred)
+
+    def packet(self, which):
+        """The deferred bricks `which`: their cell counts, far-face flags, node
+        coordinates and field blocks, concatenated."""
+        ranges = _core.grid_brick_ranges(self.grid)[self.deferred[which]]
+        cells = ranges[:, 1::2] - ranges[:, 0::2]
+        closed = np.array([[self.closed[a] and r[2 * a + 1] == self.cells[a] for a in range(3)] for r in ranges])
+        packet = {"gr_cells": cells.astype(np.int64), "gr_closed": closed.reshape(-1, 3),
+                  "gr_axes": np.concatenate([self.axes[a][r[2 * a]:r[2 * a + 1] + 1] for r in ranges for a in range(3)])}
+        for c, (values, per_node) in enumerate(self.fields):
+            extra = 1 if per_node else 0
+            packet[f"gr_field{c}"] = np.concatenate([
+                values[r[0]:r[1] + extra, r[2]:r[3] + extra, r[4]:r[5] + extra].ravel() for r in ranges])
+        return packet
+
+    def unpack(self, message):
+        if "gr_cells" not in message:
+            return None
+        grids, axis_at, field_at = [], 0, [0] * len(self.fields)
+        for cells, closed in zip(message["gr_cells"], message["gr_closed"]):
+            axes = []
+            for n in cells:
+                axes.append(message["gr_axes"][axis_at:axis_at + n + 1])
+                axis_at += n + 1
+            fields = []
+            for c, (_, per_node) in enumerate(self.fields):
+                shape = tuple(int(n) + (1 if per_node else 0) for n in cells)
+                size = int(np.prod(shape))
+                fields.append(message[f"gr_field{c}"][field_at[c]:field_at[c] + size].reshape(shape))
+                field_at[c] += size
+            grids.append(_core.GridArrays(*axes, fields, [p for _, p in self.fields], [bool(v) for v in closed]))
+        return grids
+
+    def stage3(self, store, own_tiles, received, stats):
+        s = self.scene
+        grids = [self.grid] + [g for _, brick_grids in received for g in brick_grids]
+        bricks = [self.deferred] + [None] * (len(grids) - 1)
+        core_stats = _core.direct_stage3(store, grids, bricks, s.core_frame, s.world_basis, own_tiles)
+        _count(stats, core_stats, "stage3")
+        return None, {}
