@@ -22,6 +22,7 @@ add_library(hybridvr_core STATIC
   src/core/sample_store.cpp
   src/core/footprint.cpp
   src/core/rasterize.cpp
+  src/core/kernel.cpp
   src/core/composite.cpp
 )
 target_include_directories(hybridvr_core PUBLIC src/core)
@@ -39,6 +40,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE
   src/core/bindings/bind_raster.cpp
   src/core/bindings/bind_store.cpp
   src/core/bindings/bind_composite.cpp
+  src/core/bindings/bind_kernel.cpp
 )
 target_link_libraries(_core PRIVATE hybridvr_core)
 install(TARGETS _core LIBRARY DESTINATION hybridvr)

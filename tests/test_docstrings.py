@@ -6,7 +6,8 @@ import importlib
 import pytest
 
 MODULES = ["hybridvr.camera", "hybridvr.mesh", "hybridvr.render", "hybridvr.transfer", "hybridvr.npz",
-           "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition"]
+           "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition",
+           "hybridvr._kernel"]
 
 
 @pytest.mark.parametrize("name", MODULES)

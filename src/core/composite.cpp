@@ -4,8 +4,10 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 namespace hybridvr {
 namespace {
@@ -48,6 +50,19 @@ inline double corrected_opacity(const Table1D& opacity, const std::vector<double
   return a >= 1.0 ? 1.0 : -std::expm1(exponent * std::log1p(-a));
 }
 
+/// corrected_opacity with the table opacity a scaled by `fade` in (0, 1) first (the
+/// kernel's boundary fade): 1 - (1 - fade a)^exponent, with the same a as there.
+inline double faded_opacity(const Table1D& opacity, const std::vector<double>& tau, double v, double exponent,
+                            double fade) {
+  int i;
+  double f;
+  opacity.locate(v, i, f);
+  const int j = opacity.size > 1 ? i + 1 : i;
+  const double ta = tau[i], tb = tau[j];
+  const double a = std::isfinite(ta) && std::isfinite(tb) ? -expm1_nonpositive(-(ta + (tb - ta) * f)) : opacity.lookup(v);
+  return -std::expm1(exponent * std::log1p(-fade * std::min(1.0, a)));
+}
+
 /// Per-pixel state of one tile's rays.
 struct TileRays {
   float color[kTilePixels][3];
@@ -83,6 +98,9 @@ void prepare_rays(const Frame& frame, const CompositeOptions& o, int tx0, int ty
     }
 }
 
+/// Composites one tile. Kernel = true reads kernel totals (CompositeOptions::weight_channel);
+/// it is a separate instantiation so the loop over plain values stays as it was.
+template <bool Kernel>
 void composite_tile(const SampleStore& store, const Frame& frame, const CompositeOptions& o,
                     const std::vector<double>& tau, int tile, float* rgba, CompositeStats& stats) {
   const int tx0 = (tile % store.tiles_x()) * kTileSize, ty0 = (tile / store.tiles_x()) * kTileSize;
@@ -95,23 +113,42 @@ void composite_tile(const SampleStore& store, const Frame& frame, const Composit
     if (!brick) continue;
     const float* color_plane = brick + o.color_channel * kBrickSamples;
     const float* opacity_plane = brick + o.opacity_channel * kBrickSamples;
+    const float* weight_plane = Kernel ? brick + o.weight_channel * kBrickSamples : nullptr;
     for (int d = 0; d < kChunkDepth && active > 0; ++d) {
       const int s = chunk * kChunkDepth + d;
       if (s >= frame.samples) break;
       for (int p = 0; p < kTilePixels; ++p) {
         const int offset = d * kTilePixels + p;
         if (rays.done[p] || is_empty(brick[offset])) continue;
+        if constexpr (Kernel) {
+          if (!(weight_plane[offset] > 0.0f)) continue;  // sum(w) = 0: empty (the marker fails > too)
+        }
         if (s >= rays.last_slice[p]) {
           rays.done[p] = true, --active;
           continue;
         }
-        const float cv = color_plane[offset], ov = opacity_plane[offset];
+        // Kernel values in double: the offset may be large next to the totals' spread.
+        using Value = std::conditional_t<Kernel, double, float>;
+        Value cv = color_plane[offset], ov = opacity_plane[offset];
+        double fade = 1.0;
+        if constexpr (Kernel) {
+          const double sum_w = weight_plane[offset];
+          cv = cv / sum_w + o.value_offset[o.color_channel];
+          ov = ov / sum_w + o.value_offset[o.opacity_channel];
+          if (o.fade_weight > 0.0) fade = std::min(1.0, sum_w / o.fade_weight);
+        }
         if (cv != cv || ov != ov) {
           ++stats.samples_nan;
           continue;
         }
         ++stats.samples_composited;
-        const float corrected = float(corrected_opacity(o.opacity, tau, ov, rays.exponent[p]));
+        float corrected;
+        if constexpr (Kernel) {
+          corrected = float(fade < 1.0 ? faded_opacity(o.opacity, tau, ov, rays.exponent[p], fade)
+                                       : corrected_opacity(o.opacity, tau, ov, rays.exponent[p]));
+        } else {
+          corrected = float(corrected_opacity(o.opacity, tau, ov, rays.exponent[p]));
+        }
         if (!(corrected > 0.0f)) continue;
         const float weight = (1.0f - rays.alpha[p]) * corrected;
         float rgb[3];
@@ -153,7 +190,8 @@ void composite(const SampleStore& store, const Frame& frame, const CompositeOpti
   for (int64_t i = 0; i < n; ++i) {
     if (cancel_requested()) continue;  // Ctrl-C: the caller raises once the loop is done
     CompositeStats local;
-    composite_tile(store, frame, options, tau, (*tiles)[i], rgba, local);
+    if (options.weight_channel >= 0) composite_tile<true>(store, frame, options, tau, (*tiles)[i], rgba, local);
+    else composite_tile<false>(store, frame, options, tau, (*tiles)[i], rgba, local);
     composited += local.samples_composited, nans += local.samples_nan, terminated += local.rays_terminated_early;
   }
   stats.samples_composited += composited;

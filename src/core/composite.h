@@ -18,6 +18,13 @@ struct CompositeOptions {
   /// Optional (height, width) distances along each ray to opaque geometry (inf: none);
   /// samples at or beyond it are dropped.
   const double* background_depth = nullptr;
+  /// Kernel stores (DESIGN "Kernel-based sampling"): the channel holding sum(w), or -1
+  /// for a store of values. Then value_c = total_c / sum(w) + value_offset[c], a sample
+  /// with sum(w) <= 0 is empty, and the table opacity a (before the opacity correction)
+  /// is multiplied by min(1, sum(w) / fade_weight) when fade_weight > 0.
+  int weight_channel = -1;
+  double fade_weight = 0.0;  // kernel_boundary_weight x w(0)
+  double value_offset[kMaxChannels] = {0.0, 0.0};
 };
 
 struct CompositeStats {

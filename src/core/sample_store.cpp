@@ -2,13 +2,18 @@
 
 #include <algorithm>
 #include <stdexcept>
+#include <string>
 
 namespace hybridvr {
 
-SampleStore::SampleStore(int width, int height, int samples, int channels)
-    : width_(width), height_(height), samples_(samples), channels_(channels) {
+SampleStore::SampleStore(int width, int height, int samples, int channels, bool additive)
+    : width_(width), height_(height), samples_(samples), channels_(channels), additive_(additive) {
   if (width < 1 || height < 1 || samples < 1) throw std::invalid_argument("SampleStore: empty sample grid");
-  if (channels < 1 || channels > 2) throw std::invalid_argument("SampleStore: channels must be 1 or 2");
+  if (!additive && (channels < 1 || channels > 2))
+    throw std::invalid_argument("SampleStore: channels = " + std::to_string(channels) + ", expected 1 or 2");
+  if (additive && (channels < 1 || channels > kMaxStoreChannels))
+    throw std::invalid_argument("SampleStore: channels = " + std::to_string(channels) +
+                                ", expected 1 to 3 for an additive store");
   tiles_x_ = (width + kTileSize - 1) / kTileSize;
   tiles_y_ = (height + kTileSize - 1) / kTileSize;
   chunks_ = (samples + kChunkDepth - 1) / kChunkDepth;
@@ -32,6 +37,7 @@ float* SampleStore::touch_brick(int tile, int chunk) {
 int SampleStore::write(int w, int h, int s, const float* values) {
   float* b = touch_brick(tile_of(w, h), s / kChunkDepth);
   const int offset = offset_in_brick(w % kTileSize, h % kTileSize, s % kChunkDepth);
+  if (additive_) return add_sample(b, offset, channels_, values) ? 1 : 0;
   if (store_sample(b, offset, channels_, values)) return 1;
   ++overlapping_writes_;
   return 0;
@@ -121,6 +127,8 @@ void SampleStore::extract(const std::vector<int32_t>& tiles, std::vector<int64_t
 
 int64_t SampleStore::merge(const int64_t* runs, int64_t num_runs, const float* values,
                            const Candidate* candidates, int64_t num_candidates) {
+  if (additive_ && num_candidates > 0)
+    throw std::invalid_argument("merge: an additive store takes no nearest-rule candidates");
   int64_t filled = 0;
   const float* v = values;
   for (int64_t r = 0; r < num_runs; ++r) {

@@ -5,6 +5,18 @@
 // field's value and, when it differs, the opacity field's), laid out [depth][y][x] so a
 // slice's x-runs are contiguous for scan conversion and a tile's rays are composited
 // brick by brick. One thread owns a tile at a time, so bricks need no locks.
+//
+// Additive mode (the kernel sampler, DESIGN "Kernel-based sampling"): a write adds into
+// a written slot and merge() adds received totals. A kernel store has channels =
+// fields + 1: channel c < last holds sum(w (v_c - offset_c)), the last holds sum(w).
+// The totals are float32, not float64: at 1e9 samples two float64 totals per sample are
+// 16 GB, float32 halves that. The precision cost is bounded: Python subtracts a global
+// per-channel offset (the field range's midpoint) before accumulating, so the relative
+// error is ~1e-7 of the field's range rather than of the values' magnitude (data far
+// from 0 keeps its digits). Contributions to one sample are added in a fixed order
+// (schedule.h: one thread per region, items by (d0, index)), so thread counts never
+// change the bits; ranks add partial totals in merge(), which changes only the rounding,
+// far below the 1/255 the kernel's determinism contract allows.
 #pragma once
 #include <atomic>
 #include <cstdint>
@@ -17,6 +29,8 @@ namespace hybridvr {
 constexpr int kTileSize = 16;     // pixels per tile side
 constexpr int kChunkDepth = 16;   // slices per brick
 constexpr int kBrickSamples = kTileSize * kTileSize * kChunkDepth;
+/// Most channels a store holds: two fields, plus the weight total in additive mode.
+constexpr int kMaxStoreChannels = 3;
 
 /// Bit pattern marking a sample nobody wrote (a NaN that data NaNs are never stored as).
 constexpr uint32_t kEmptyBits = 0xFFFFFFFFu;
@@ -49,12 +63,14 @@ inline bool candidate_wins(const Candidate& a, const Candidate& b) {
 
 class SampleStore {
  public:
-  SampleStore(int width, int height, int samples, int channels);
+  /// channels: 1 or 2 (values); additive stores take up to kMaxStoreChannels (totals).
+  SampleStore(int width, int height, int samples, int channels, bool additive = false);
 
   int width() const { return width_; }
   int height() const { return height_; }
   int samples() const { return samples_; }
   int channels() const { return channels_; }
+  bool additive() const { return additive_; }
   int tiles_x() const { return tiles_x_; }
   int tiles_y() const { return tiles_y_; }
   int num_tiles() const { return tiles_x_ * tiles_y_; }
@@ -68,7 +84,7 @@ class SampleStore {
 
   /// Writes a sample; returns 1 if the slot was empty. A second writer (overlapping
   /// cells) is resolved by keeping the lexicographically smaller value bits, so the
-  /// result does not depend on the order of writes.
+  /// result does not depend on the order of writes. In additive mode it adds instead.
   int write(int w, int h, int s, const float* values);
 
   /// Offset of sample (x, y, d) inside its brick's channel-0 plane (local coordinates).
@@ -96,6 +112,7 @@ class SampleStore {
   void extract(const std::vector<int32_t>& tiles, std::vector<int64_t>& runs,
                std::vector<float>& values, std::vector<Candidate>& candidates) const;
   /// Writes received runs (same encoding) into the store; returns samples newly filled.
+  /// Additive stores add the received totals to theirs.
   int64_t merge(const int64_t* runs, int64_t num_runs, const float* values,
                 const Candidate* candidates, int64_t num_candidates);
   /// Frees the bricks of the given tiles (after they were sent away).
@@ -106,6 +123,7 @@ class SampleStore {
   int64_t brick_bytes() const { return int64_t(kBrickSamples) * channels_ * 4; }
 
   int width_, height_, samples_, channels_;
+  bool additive_;
   int tiles_x_, tiles_y_, chunks_;
   std::vector<std::unique_ptr<float[]>> bricks_;
   std::vector<Candidate> candidates_;
@@ -131,6 +149,18 @@ inline bool store_sample(float* plane0, int offset, int channels, const float* v
     if (new_bits > old_bits) break;
   }
   return false;
+}
+
+/// Adds totals into one slot of an additive store (an empty slot takes them); returns
+/// true when the slot was empty. Totals never hold the empty marker: NaN contributions
+/// are stored as the one quiet NaN (see kernel.cpp), and x86 addition propagates it.
+inline bool add_sample(float* plane0, int offset, int channels, const float* totals) {
+  const bool was_empty = is_empty(plane0[offset]);
+  for (int c = 0; c < channels; ++c) {
+    float& slot = plane0[offset + c * kBrickSamples];
+    slot = was_empty ? totals[c] : slot + totals[c];
+  }
+  return was_empty;
 }
 
 }  // namespace hybridvr

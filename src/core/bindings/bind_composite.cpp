@@ -1,9 +1,13 @@
 // Classification and compositing.
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
+#include <nanobind/stl/vector.h>
 
+#include <cmath>
 #include <optional>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "common.h"
 #include "composite.h"
@@ -12,12 +16,40 @@ namespace hybridvr::bindings {
 
 namespace {
 
+/// The kernel-store options: the store must be additive exactly when weight_channel >= 0,
+/// and then hold the value channels followed by the weight total.
+void set_kernel_options(const SampleStore& store, int weight_channel, double fade_weight,
+                        const std::vector<double>& value_offsets, CompositeOptions& o) {
+  if (weight_channel < 0) {
+    if (store.additive())
+      throw std::invalid_argument("composite: the store is additive (kernel totals); pass weight_channel");
+    if (!value_offsets.empty() || fade_weight != 0.0)
+      throw std::invalid_argument("composite: value_offsets and fade_weight need weight_channel");
+    return;
+  }
+  if (!store.additive()) throw std::invalid_argument("composite: weight_channel given but the store is not additive");
+  if (weight_channel != store.channels() - 1)
+    throw std::invalid_argument("composite: weight_channel = " + std::to_string(weight_channel) +
+                                ", expected the store's last channel, " + std::to_string(store.channels() - 1));
+  if (o.color_channel >= weight_channel || o.opacity_channel >= weight_channel)
+    throw std::invalid_argument("composite: colour and opacity channels must come before weight_channel");
+  if (!value_offsets.empty() && value_offsets.size() != size_t(weight_channel))
+    throw std::invalid_argument("composite: " + std::to_string(value_offsets.size()) + " value_offsets for " +
+                                std::to_string(weight_channel) + " value channels");
+  if (!(fade_weight >= 0.0) || !std::isfinite(fade_weight))
+    throw std::invalid_argument("composite: fade_weight must be a finite number >= 0");
+  o.weight_channel = weight_channel;
+  o.fade_weight = fade_weight;
+  for (size_t c = 0; c < value_offsets.size(); ++c) o.value_offset[c] = value_offsets[c];
+}
+
 nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, const CArray<float, nb::shape<-1, 3>>& color_table,
                           std::pair<double, double> color_domain, const CArray<float, nb::ndim<1>>& opacity_table,
                           std::pair<double, double> opacity_domain, int color_channel, int opacity_channel,
                           double unit_distance, double early_termination,
                           std::optional<CArray<double, nb::ndim<2>>> background_depth,
-                          std::optional<CArray<int32_t, nb::ndim<1>>> tiles) {
+                          std::optional<CArray<int32_t, nb::ndim<1>>> tiles, int weight_channel, double fade_weight,
+                          const std::vector<double>& value_offsets) {
   const Frame frame = frame_from_dict(frame_dict);
   if (frame.width != store.width() || frame.height != store.height() || frame.samples != store.samples())
     throw std::invalid_argument("composite: frame and sample store sizes differ");
@@ -30,6 +62,7 @@ nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, 
   o.opacity_channel = opacity_channel;
   o.unit_distance = unit_distance;
   o.early_termination = early_termination;
+  set_kernel_options(store, weight_channel, fade_weight, value_offsets, o);
   if (background_depth) {
     if (background_depth->shape(0) != size_t(frame.height) || background_depth->shape(1) != size_t(frame.width))
       throw std::invalid_argument("composite: background_depth must be (height, width)");
@@ -58,8 +91,12 @@ void bind_composite(nb::module_& m) {
   m.def("composite", &composite_store, nb::arg("store"), nb::arg("frame"), nb::arg("color_table"),
         nb::arg("color_domain"), nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("color_channel"),
         nb::arg("opacity_channel"), nb::arg("unit_distance"), nb::arg("early_termination"),
-        nb::arg("background_depth").none() = nb::none(), nb::arg("tiles").none() = nb::none(),
-        "Classifies and composites front to back; returns (rgba (H, W, 4) float32, stats).");
+        nb::arg("background_depth").none() = nb::none(), nb::arg("tiles").none() = nb::none(), nb::kw_only(),
+        nb::arg("weight_channel") = -1, nb::arg("fade_weight") = 0.0,
+        nb::arg("value_offsets") = std::vector<double>(),
+        "Classifies and composites front to back; returns (rgba (H, W, 4) float32, stats). For a kernel "
+        "(additive) store pass weight_channel (its last channel, sum(w)), value_offsets (one per value channel, "
+        "added back after dividing by sum(w)) and fade_weight (kernel_boundary_weight x w(0); 0: no fade).");
 }
 
 }  // namespace hybridvr::bindings

@@ -59,6 +59,8 @@ int64_t merge(SampleStore& store, const CArray<int64_t, nb::shape<-1, 3>>& runs,
     throw std::invalid_argument("merge: values has " + std::to_string(values.size()) + " floats, runs need " +
                                 std::to_string(total * store.channels()));
   if (cand_ints.shape(0) != cand_floats.shape(0)) throw std::invalid_argument("merge: candidate arrays differ in length");
+  if (store.additive() && cand_ints.shape(0) > 0)
+    throw std::invalid_argument("merge: an additive store takes no nearest-rule candidates");
   std::vector<Candidate> candidates(cand_ints.shape(0));
   for (size_t i = 0; i < candidates.size(); ++i) {
     const int64_t* ci = cand_ints.data() + 3 * i;
@@ -73,12 +75,14 @@ int64_t merge(SampleStore& store, const CArray<int64_t, nb::shape<-1, 3>>& runs,
 
 void bind_store(nb::module_& m) {
   nb::class_<SampleStore>(m, "SampleStore", "Sparse W x H x S sample field, bricks allocated on first touch.")
-      .def(nb::init<int, int, int, int>(), nb::arg("width"), nb::arg("height"), nb::arg("samples"),
-           nb::arg("channels") = 1)
+      .def(nb::init<int, int, int, int, bool>(), nb::arg("width"), nb::arg("height"), nb::arg("samples"),
+           nb::arg("channels") = 1, nb::arg("additive") = false,
+           "additive: writes and merges add into written slots (kernel totals; channels up to 3).")
       .def_prop_ro("width", &SampleStore::width)
       .def_prop_ro("height", &SampleStore::height)
       .def_prop_ro("samples", &SampleStore::samples)
       .def_prop_ro("channels", &SampleStore::channels)
+      .def_prop_ro("additive", &SampleStore::additive)
       .def_prop_ro("num_tiles", &SampleStore::num_tiles)
       .def_prop_ro("tiles_x", &SampleStore::tiles_x)
       .def_prop_ro("tiles_y", &SampleStore::tiles_y)

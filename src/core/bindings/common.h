@@ -21,6 +21,7 @@ using CArray = nb::ndarray<const T, nb::c_contig, nb::device::cpu, Shape...>;
 void bind_store(nb::module_& m);
 void bind_raster(nb::module_& m);
 void bind_composite(nb::module_& m);
+void bind_kernel(nb::module_& m);
 
 /// Frame from ViewFrame.as_core_dict().
 inline Frame frame_from_dict(const nb::dict& d) {

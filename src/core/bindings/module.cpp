@@ -4,11 +4,12 @@
 #include "common.h"
 
 NB_MODULE(_core, m) {
-  m.doc() = "hybridvr's C++ core: samplers, sample store and compositing.";
+  m.doc() = "hybridvr's C++ core: samplers (rasterization, kernel), sample store and compositing.";
   m.def("set_num_threads", [](int n) { omp_set_num_threads(n); }, nanobind::arg("n"),
         "Sets the number of OpenMP threads of later calls.");
   m.def("get_max_threads", []() { return omp_get_max_threads(); }, "OpenMP threads a call will use.");
   hybridvr::bindings::bind_store(m);
   hybridvr::bindings::bind_raster(m);
   hybridvr::bindings::bind_composite(m);
+  hybridvr::bindings::bind_kernel(m);
 }
