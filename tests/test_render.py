@@ -422,7 +422,7 @@ def tiny():
     (dict(width=8.0), r"^width = 8\.0, expected an integer$"),
     (dict(samples=0), r"^samples = 0, expected 1 <= samples <= 100000$"),
     (dict(samples=100001), r"^samples = 100001, expected"),
-    (dict(sampler="bogus"), r"^sampler = 'bogus', expected one of 'auto', 'raster', 'direct'$"),
+    (dict(sampler="bogus"), r"^sampler = 'bogus', expected one of 'auto', 'raster', 'direct', 'kernel'$"),
     (dict(small_elements="x"), r"^small_elements = 'x', expected one of 'nearest', 'drop'$"),
     (dict(large_element_samples=-1), r"^large_element_samples = -1, expected 0 <="),
     (dict(early_termination=0), r"^early_termination = 0, expected 0 < early_termination <= 1$"),

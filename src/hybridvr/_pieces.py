@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from ._kernel import element_kernel_points
+from .points import PointCloud
 
 
 def _count(stats, core_stats, stage):
@@ -164,4 +166,68 @@ class GridPiece:
         bricks = [self.deferred] + [None] * (len(grids) - 1)
         core_stats = _core.direct_stage3(store, grids, bricks, s.core_frame, s.world_basis, own_tiles)
         _count(stats, core_stats, "stage3")
+        return None, {}
+
+
+class KernelPiece:
+    """Points or elements, sampled by their kernels (PAPER "Sampler 2"); items are
+    points (a PointCloud's) or elements (centre, radius and centre value of each)."""
+
+    supports_nearest = False
+
+    def __init__(self, piece, scene, first_global_id):
+        self.scene = scene
+        k = scene.kernel
+        fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
+        if isinstance(piece, PointCloud):
+            world = piece.positions
+            radius = piece.radius if piece.radius is not None else k["point_radius"]
+            radii = np.broadcast_to(np.asarray(radius, dtype=np.float64), (piece.num_points,))
+            values = [v for v, _ in fields]
+        else:
+            world, radii, values = element_kernel_points(piece.points, piece.connectivity, piece.offsets, fields)
+        self.centers = scene.frame.world_to_camera(world)
+        self.radii = np.ascontiguousarray(radii, dtype=np.float64)
+        self.values = [np.ascontiguousarray(v, dtype=np.float64) for v in values]
+        self.points = self._points(self.centers, self.radii, self.values)
+
+    def _points(self, centers, radii, values):
+        return _core.KernelPoints(np.ascontiguousarray(centers), radii, values, list(self.scene.kernel["offsets"]))
+
+    def _options(self):
+        k = self.scene.kernel
+        return k["kernel"], k["epsilon"], k["min_radius"]
+
+    def stage1(self, store, stats):
+        s = self.scene
+        kernel, epsilon, min_radius = self._options()
+        self.deferred, core_stats = _core.kernel_stage1(store, self.points, s.core_frame, kernel, epsilon, min_radius,
+                                                        s.large_element_samples)
+        _count(stats, core_stats, "stage1")
+        stats["kernel_updates"] += core_stats["kernel_updates"]
+
+    def footprints(self):
+        return _core.kernel_footprints(self.points, self.scene.core_frame, self.deferred, self.scene.kernel["min_radius"])
+
+    def packet(self, which):
+        items = self.deferred[which]
+        packet = {"kp_centers": self.centers[items], "kp_radii": self.radii[items]}
+        for c, values in enumerate(self.values):
+            packet[f"kp_values{c}"] = values[items]
+        return packet
+
+    def unpack(self, message):
+        if "kp_radii" not in message:
+            return None
+        values = [message[f"kp_values{c}"] for c in range(len(self.values))]
+        return self._points(message["kp_centers"], message["kp_radii"], values), len(message["kp_radii"])
+
+    def stage3(self, store, own_tiles, received, stats):
+        frame = self.scene.core_frame
+        kernel, epsilon, min_radius = self._options()
+        work = [(self.points, self.deferred)] + [(points, np.arange(n, dtype=np.int64)) for _, (points, n) in received]
+        for points, items in work:
+            core_stats = _core.kernel_stage3(store, points, frame, items, own_tiles, kernel, epsilon, min_radius)
+            stats["samples_stage3"] += core_stats["samples_written"]
+            stats["kernel_updates"] += core_stats["kernel_updates"]
         return None, {}

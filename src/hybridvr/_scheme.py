@@ -31,6 +31,7 @@ class Scene:
     bounds: tuple
     reference: np.ndarray  # world point the direct path's coordinates are relative to
     world_basis: np.ndarray  # (4, 3) eye - reference, right, up, forward
+    kernel: dict = None  # kernel sampler settings (None for the other samplers)
 
     @property
     def opacity_channel(self):
@@ -38,6 +39,8 @@ class Scene:
 
     def store(self):
         f = self.frame
+        if self.kernel is not None:  # running totals sum(w v) per field, then sum(w)
+            return _core.SampleStore(f.width, f.height, f.samples, len(self.field_specs) + 1, additive=True)
         return _core.SampleStore(f.width, f.height, f.samples, len(self.field_specs))
 
 
@@ -163,10 +166,12 @@ class RankFrame:
         """Composites this rank's tiles; returns (tiles, their pixel blocks, TILE_SIZE^2 x 4 each)."""
         s = self.scene
         self.stats["samples_nearest"] += self.store.resolve_candidates()
+        kernel = {} if s.kernel is None else dict(
+            weight_channel=len(s.field_specs), fade_weight=s.kernel["fade_weight"], value_offsets=s.kernel["offsets"])
         rgba, stats = _core.composite(
             self.store, s.core_frame, s.tables.color_table, s.tables.color_domain, s.tables.opacity_table,
             s.tables.opacity_domain, 0, s.opacity_channel, s.unit_distance, s.early_termination,
-            s.background_depth, own_tiles)
+            s.background_depth, own_tiles, **kernel)
         self.stats["samples_nan"] += stats["samples_nan"]
         self.stats["samples_composited"] += stats["samples_composited"]
         self.stats["sample_store_peak_bytes"] = self.store.peak_bytes

@@ -10,21 +10,25 @@ import time
 import numpy as np
 
 from . import _core, _validate
-from ._pieces import GridPiece, MeshPiece
+from ._kernel import WEIGHTS
+from ._pieces import GridPiece, KernelPiece, MeshPiece
 from ._scheme import RankFrame, Scene, assemble
 from .camera import MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
-from .errors import FieldError, InvalidParameterError
+from .errors import FieldError, InvalidMeshError, InvalidParameterError
 from .parallel import as_comm, partition
 from .curvilinear import CurvilinearGrid
 from .mesh import UnstructuredMesh
+from .points import PointCloud, nearest_distances
 from .rectilinear import RectilinearGrid
 from .result import RenderResult
 from .transfer import TransferFunction, default_unit_distance
 
-SAMPLERS = ("auto", "raster", "direct")
-DATA_KINDS = (UnstructuredMesh, RectilinearGrid, CurvilinearGrid)
+SAMPLERS = ("auto", "raster", "direct", "kernel")
+DATA_KINDS = (UnstructuredMesh, RectilinearGrid, CurvilinearGrid, PointCloud)
 #: The sampler ``sampler="auto"`` picks for each data kind.
-AUTO_SAMPLER = {UnstructuredMesh: "raster", RectilinearGrid: "direct", CurvilinearGrid: "raster"}
+AUTO_SAMPLER = {UnstructuredMesh: "raster", RectilinearGrid: "direct", CurvilinearGrid: "raster", PointCloud: "kernel"}
+#: Probes of the default point radius (nearest-neighbour spacing), drawn with this seed.
+RADIUS_PROBES, RADIUS_SEED = 10_000, 0
 SMALL_ELEMENT_RULES = ("nearest", "drop")
 
 
@@ -82,12 +86,13 @@ def _check_background(background, background_image, background_depth, width, hei
 def render(data, field=None, *, camera=None, transfer_function=None, width=1024, height=1024, samples=1000,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
            background_depth=None, large_element_samples=100, small_elements="drop", early_termination=0.995,
-           threads=None, progress=None, comm=None):
+           threads=None, progress=None, comm=None, kernel="paper", kernel_epsilon=0.1, kernel_min_radius=None,
+           kernel_boundary_weight=0.5):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
     Parameters
     ----------
-    data : UnstructuredMesh, RectilinearGrid or CurvilinearGrid
+    data : UnstructuredMesh, RectilinearGrid, CurvilinearGrid or PointCloud
         The data set (or, with a multi-rank `comm`, this rank's piece of it).
     field : str, optional
         Colour field: ``"name"``, or ``"name:magnitude"`` / ``"name:x"`` of a vector
@@ -100,11 +105,13 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         Image size in pixels (1..32768).
     samples : int
         Samples per ray S (1..100000): depth slices uniform between near and far.
-    sampler : {'auto', 'raster', 'direct'}
+    sampler : {'auto', 'raster', 'direct', 'kernel'}
         ``'raster'`` is 3D rasterization (PAPER "Sampler 1"; grids rasterize as
         hexahedra); ``'direct'`` samples a RectilinearGrid directly (cell lookup and
-        trilinear interpolation, bricks of cells as the work items). ``'auto'``:
-        direct for rectilinear grids, raster for unstructured and curvilinear data.
+        trilinear interpolation, bricks of cells as the work items); ``'kernel'``
+        spreads each point (or element centre) over the samples within its radius
+        (PAPER "Sampler 2"). ``'auto'``: direct for rectilinear grids, raster for
+        unstructured and curvilinear data, kernel for point clouds.
     opacity_field : str, optional
         Field that drives opacity (default: `field`).
     background : (3,) float in [0, 1]
@@ -130,6 +137,18 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         OpenMP threads (default: OMP_NUM_THREADS or all cores).
     progress : callable, optional
         Called with the name of each stage as it starts (e.g. for a spinner).
+    kernel : {'paper', 'inverse_square', 'wendland'}
+        Weight function of the kernel sampler (DESIGN "Kernel-based sampling"), of
+        D = distance / R: ``1/(D + e) - 1/(1 + e)``, ``1/max(D, 0.05)^2 - 1`` or
+        ``(1 - D)^4 (4 D + 1)``, zero for D >= 1.
+    kernel_epsilon : float
+        The paper weight's e (default 0.1).
+    kernel_min_radius : float, optional
+        Floor of every kernel radius in world units (0: none). Default: 1.5 sample
+        spacings at the point's depth, so the smallest point still reaches a sample.
+    kernel_boundary_weight : float
+        A kernel sample's opacity is scaled by min(1, sum(w) / (this x w(0))), which
+        fades the cloud's edge instead of ending it at a hard sphere (0 disables).
     comm : hybridvr.parallel.Comm, optional
         Ranks to render with (default :class:`~hybridvr.parallel.SerialComm`). With
         ``SimulatedComm(P)`` the data set is split into P pieces (``data.split(P)``) or
@@ -164,6 +183,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     tf = transfer_function if transfer_function is not None else TransferFunction()
     if not isinstance(tf, TransferFunction):
         raise InvalidParameterError(f"transfer_function: {type(tf).__name__}, expected a hybridvr.TransferFunction")
+    kernel_options = _check_kernel(kernel, kernel_epsilon, kernel_min_radius, kernel_boundary_weight)
     background, background_image, background_depth = _check_background(
         background, background_image, background_depth, width, height)
 
@@ -174,17 +194,19 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
                        opacity_field=opacity_field, background=background, background_image=background_image,
                        background_depth=background_depth, large_element_samples=large_element_samples,
                        small_elements=small_elements, early_termination=early_termination, threads=threads,
-                       progress=progress)
+                       progress=progress, kernel_options=kernel_options)
 
 
 def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, opacity_field, background, background_image,
-            background_depth, large_element_samples, small_elements, early_termination, threads, progress):
+            background_depth, large_element_samples, small_elements, early_termination, threads, progress,
+            kernel_options):
     pieces, piece_sampler = _local_pieces(data, comm, sampler)
     seconds = _Stopwatch(progress)
     with seconds.stage("scene"):
         scene, first_ids, camera = _scene_pass(
             comm, pieces, field=field, opacity_field=opacity_field, tf=tf, camera=camera, width=width,
             height=height, samples=samples, large_element_samples=large_element_samples, piece_sampler=piece_sampler,
+            kernel_options=kernel_options,
             nearest=small_elements == "nearest", early_termination=float(early_termination),
             background_depth=background_depth)
         ranks = [RankFrame(r, piece, scene, first_ids[r]) for r, piece in zip(comm.local_ranks, pieces)]
@@ -247,7 +269,15 @@ def _local_pieces(data, comm, sampler):
             raise InvalidParameterError(f"sampler='direct' samples RectilinearGrid data only, not {kind.__name__}; "
                                         "use sampler='raster' or 'auto'")
         return pieces, GridPiece
-    if kind is not UnstructuredMesh:  # grids rasterize as hexahedra, through the same code
+    if kind is PointCloud:
+        if sampler != "kernel":
+            raise InvalidParameterError(f"sampler={sampler!r} cannot sample a PointCloud (points have no cells); "
+                                        "use sampler='kernel' or 'auto'")
+        return pieces, KernelPiece
+    if kind is not UnstructuredMesh:  # grids are sampled as hexahedra, through the same code
+        pieces = [p.to_unstructured() for p in pieces]
+    if sampler == "kernel":
+        return pieces, KernelPiece
         pieces = [p.to_unstructured() for p in pieces]
     return pieces, MeshPiece
 
@@ -262,7 +292,8 @@ def _finite_range_of(values):
     return (float(values.min()), float(values.max())) if values.size else (np.inf, -np.inf)
 
 
-def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height, samples, **options):
+def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height, samples, kernel_options,
+                **options):
     """Everything data-dependent, reduced over all pieces before sampling (DESIGN
     "Determinism"): bounds, field ranges, element ids, camera, near/far, unit distance."""
     color = pieces[0].field(field)
@@ -288,9 +319,63 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
     reference = np.asarray(lows, dtype=np.float64)
     world_basis = np.ascontiguousarray(np.stack([frame.position - reference, frame.right, frame.up, frame.forward]))
+    kernel = None
+    if options["piece_sampler"] is KernelPiece:
+        kernel = dict(kernel_options, offsets=tuple(0.5 * (lo + hi) for lo, hi in ranges))
+        if isinstance(pieces[0], PointCloud):
+            kernel["point_radius"] = _default_point_radius(comm, pieces, first_ids)
     scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
-                  field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, **options)
+                  field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, kernel=kernel,
+                  **options)
     return scene, first_ids, camera
+
+
+def _check_kernel(kernel, epsilon, min_radius, boundary_weight):
+    """The kernel sampler's settings, checked, as the core takes them."""
+    _validate.choice(kernel, "kernel", WEIGHTS)
+
+    def real(value, name, positive):
+        ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and np.isfinite(value) \
+            and (value > 0 if positive else value >= 0)
+        if not ok:
+            raise InvalidParameterError(f"{name} = {value!r}, expected a finite number {'>' if positive else '>='} 0")
+        return float(value)
+
+    epsilon = real(epsilon, "kernel_epsilon", True)
+    min_radius = -1.0 if min_radius is None else real(min_radius, "kernel_min_radius", False)
+    boundary_weight = real(boundary_weight, "kernel_boundary_weight", False)
+    return {"kernel": kernel, "epsilon": epsilon, "min_radius": min_radius,
+            "fade_weight": boundary_weight * _core.kernel_weight_at_zero(kernel, epsilon)}
+
+
+def _default_point_radius(comm, pieces, first_ids):
+    """radius_factor x the mean nearest-neighbour distance of RADIUS_PROBES points drawn
+    by global index, each distance min-reduced over every rank's piece: the same value
+    for any number of ranks (DESIGN "Determinism"). None if every piece has a radius."""
+    if not comm.allreduce([piece.radius is None for piece in pieces], "or"):
+        return None
+    sizes = comm.allgather([piece.num_points for piece in pieces])
+    total = int(np.sum(sizes))
+    if total < 2:
+        raise InvalidMeshError("positions: a single point has no neighbour to estimate a radius from; give radius=",
+                               array="positions")
+    probes = np.arange(total) if total <= RADIUS_PROBES else \
+        np.sort(np.random.default_rng(RADIUS_SEED).choice(total, RADIUS_PROBES, replace=False))
+    local = [probes[(probes >= first_ids[r]) & (probes < first_ids[r] + piece.num_points)] - first_ids[r]
+             for r, piece in zip(comm.local_ranks, pieces)]
+    positions = np.concatenate(comm.allgather([piece.positions[i] for piece, i in zip(pieces, local)]))
+    distances = []
+    for r, piece in zip(comm.local_ranks, pieces):
+        exclude = np.full(len(probes), -1, dtype=np.int64)
+        mine = (probes >= first_ids[r]) & (probes < first_ids[r] + piece.num_points)
+        exclude[mine] = probes[mine] - first_ids[r]
+        distances.append(nearest_distances(piece.positions, positions, exclude=exclude))
+    nearest = comm.allreduce(distances, "min")
+    mean = float(nearest[np.isfinite(nearest)].mean())
+    if not mean > 0:
+        raise InvalidMeshError(f"positions: the {len(probes)} probed points all coincide with another point "
+                               "(mean nearest distance 0); give radius=", array="positions")
+    return pieces[0].radius_factor * mean
 
 
 def _image_partition(comm, ranks):
@@ -309,14 +394,14 @@ def _image_partition(comm, ranks):
 SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
           "samples_stage1", "samples_stage3", "samples_nearest", "samples_overlapping", "samples_sent",
           "samples_received", "elements_sent", "elements_received", "bytes_sent", "bytes_received",
-          "sample_store_peak_bytes", "samples_nan", "samples_composited")
+          "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates")
 
 
 def _collect_stats(comm, ranks, seconds):
     per_rank = comm.allgather([{**{key: int(rank.stats[key]) for key in SUMMED},
                                 "samples_kept": int(rank.samples_kept)} for rank in ranks])
     stats = {key: sum(r[key] for r in per_rank) for key in SUMMED}
-    stats.update(kernel_updates=0, passes=1, ranks=per_rank)
+    stats.update(passes=1, ranks=per_rank)
     stats["seconds"] = {name: seconds.get(name, 0.0)
                         for name in ("scene", "stage1", "partition", "exchange", "stage3", "composite", "collect")}
 
