@@ -12,7 +12,6 @@
 namespace hybridvr {
 namespace {
 
-constexpr int kTilePixels = kTileSize * kTileSize;
 
 /// exp(x) - 1 for x <= 0 to about 1e-7 relative: a Taylor polynomial near 0 (no
 /// cancellation for the faint samples that dominate), else 2^n e^r with |r| <= ln2 / 2.
@@ -27,8 +26,8 @@ inline double expm1_nonpositive(double x) {
   return std::ldexp(er, int(n)) - 1.0;
 }
 
-/// Optical depth per unit distance, -ln(1 - a), at each opacity table entry (inf where
-/// a = 1): interpolating it instead of a lets one exp give the corrected opacity.
+}  // namespace
+
 std::vector<double> optical_depth_table(const Table1D& opacity) {
   std::vector<double> tau(opacity.size);
   for (int i = 0; i < opacity.size; ++i) {
@@ -37,6 +36,8 @@ std::vector<double> optical_depth_table(const Table1D& opacity) {
   }
   return tau;
 }
+
+namespace {
 
 /// Opacity of a sample over its ray segment, 1 - (1 - a)^exponent, a from the table at v.
 inline double corrected_opacity(const Table1D& opacity, const std::vector<double>& tau, double v, double exponent) {
@@ -63,68 +64,76 @@ inline double faded_opacity(const Table1D& opacity, const std::vector<double>& t
   return -std::expm1(exponent * std::log1p(-fade * std::min(1.0, a)));
 }
 
-/// Per-pixel state of one tile's rays.
-struct TileRays {
-  float color[kTilePixels][3];
-  float alpha[kTilePixels];
-  float exponent[kTilePixels];  // segment length / unit distance
-  int last_slice[kTilePixels];  // slices >= this are behind geometry (or off the image)
-  bool done[kTilePixels];
-};
+}  // namespace
 
-void prepare_rays(const Frame& frame, const CompositeOptions& o, int tx0, int ty0, TileRays& rays, int& active) {
-  active = 0;
+TileCompositor::TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
+                               const std::vector<double>& tau)
+    : store_(store), frame_(frame), o_(options), tau_(tau) {}
+
+void TileCompositor::begin(int tile) {
+  tile_ = tile;
+  tx0_ = (tile % store_.tiles_x()) * kTileSize, ty0_ = (tile / store_.tiles_x()) * kTileSize;
+  active_ = 0;
   for (int y = 0; y < kTileSize; ++y)
     for (int x = 0; x < kTileSize; ++x) {
-      const int p = y * kTileSize + x, w = tx0 + x, h = ty0 + y;
-      rays.color[p][0] = rays.color[p][1] = rays.color[p][2] = rays.alpha[p] = 0.0f;
-      const bool on_image = w < frame.width && h < frame.height;
-      rays.done[p] = !on_image;
-      rays.last_slice[p] = 0;
+      const int p = y * kTileSize + x, w = tx0_ + x, h = ty0_ + y;
+      color_[p][0] = color_[p][1] = color_[p][2] = alpha_[p] = 0.0f;
+      const bool on_image = w < frame_.width && h < frame_.height;
+      done_[p] = !on_image;
+      last_slice_[p] = ray_end_[p] = 0;
       if (!on_image) continue;
-      ++active;
-      const double cos_theta = frame.cos_theta(w, h);
-      rays.exponent[p] = float(frame.dz / cos_theta / o.unit_distance);
-      int last = frame.samples;
-      if (o.background_depth) {
-        const double depth = o.background_depth[int64_t(h) * frame.width + w];
+      ++active_;
+      const double cos_theta = frame_.cos_theta(w, h);
+      exponent_[p] = float(frame_.dz / cos_theta / o_.unit_distance);
+      int last = frame_.samples;
+      if (o_.background_depth) {
+        const double depth = o_.background_depth[int64_t(h) * frame_.width + w];
         // Sample s lies at distance z_s / cos(theta) along the ray; keep those in front.
         if (depth != std::numeric_limits<double>::infinity()) {
           last = 0;
-          while (last < frame.samples && frame.slice_z(last) / cos_theta < depth) ++last;
+          while (last < frame_.samples && frame_.slice_z(last) / cos_theta < depth) ++last;
         }
       }
-      rays.last_slice[p] = last;
+      last_slice_[p] = ray_end_[p] = last;
     }
 }
 
-/// Composites one tile. Kernel = true reads kernel totals (CompositeOptions::weight_channel);
-/// it is a separate instantiation so the loop over plain values stays as it was.
+void TileCompositor::add_slices(int s_begin, int s_end) {
+  if (o_.weight_channel >= 0) add_slices_impl<true>(s_begin, s_end);
+  else add_slices_impl<false>(s_begin, s_end);
+}
+
+inline void TileCompositor::end_ray(int p) {
+  done_[p] = true, ray_end_[p] = 0, --active_;
+}
+
+/// Kernel = true reads kernel totals (CompositeOptions::weight_channel); it is a
+/// separate instantiation so the loop over plain values stays as it was.
 template <bool Kernel>
-void composite_tile(const SampleStore& store, const Frame& frame, const CompositeOptions& o,
-                    const std::vector<double>& tau, int tile, float* rgba, CompositeStats& stats) {
-  const int tx0 = (tile % store.tiles_x()) * kTileSize, ty0 = (tile / store.tiles_x()) * kTileSize;
-  TileRays rays;
-  int active;
-  prepare_rays(frame, o, tx0, ty0, rays, active);
+void TileCompositor::add_slices_impl(int s_begin, int s_end) {
+  const CompositeOptions& o = o_;
   const float termination = float(o.early_termination);
-  for (int chunk = 0; chunk < store.chunks() && active > 0; ++chunk) {
-    const float* brick = store.brick(tile, chunk);
-    if (!brick) continue;
+  s_end = std::min(s_end, frame_.samples);
+  for (int s = s_begin; s < s_end && active_ > 0;) {
+    const int chunk = s / kChunkDepth, chunk_end = std::min(s_end, (chunk + 1) * kChunkDepth);
+    const float* brick = store_.brick(tile_, chunk);
+    if (!brick) {
+      s = chunk_end;
+      continue;
+    }
     const float* color_plane = brick + o.color_channel * kBrickSamples;
     const float* opacity_plane = brick + o.opacity_channel * kBrickSamples;
     const float* weight_plane = Kernel ? brick + o.weight_channel * kBrickSamples : nullptr;
-    for (int d = 0; d < kChunkDepth && active > 0; ++d) {
-      const int s = chunk * kChunkDepth + d;
-      if (s >= frame.samples) break;
+    for (; s < chunk_end && active_ > 0; ++s) {
+      const int d = s - chunk * kChunkDepth;
       for (int p = 0; p < kTilePixels; ++p) {
         const int offset = d * kTilePixels + p;
-        if (rays.done[p] || is_empty(brick[offset])) continue;
+        if (done_[p] || is_empty(brick[offset])) continue;
         if constexpr (Kernel) {
           if (!(weight_plane[offset] > 0.0f)) continue;  // sum(w) = 0: empty (the marker fails > too)
         }
-        if (s >= rays.last_slice[p]) {
-          rays.done[p] = true, --active;
+        if (s >= last_slice_[p]) {
+          end_ray(p);
           continue;
         }
         // Kernel values in double: the offset may be large next to the totals' spread.
@@ -144,36 +153,38 @@ void composite_tile(const SampleStore& store, const Frame& frame, const Composit
         ++stats.samples_composited;
         float corrected;
         if constexpr (Kernel) {
-          corrected = float(fade < 1.0 ? faded_opacity(o.opacity, tau, ov, rays.exponent[p], fade)
-                                       : corrected_opacity(o.opacity, tau, ov, rays.exponent[p]));
+          corrected = float(fade < 1.0 ? faded_opacity(o.opacity, tau_, ov, exponent_[p], fade)
+                                       : corrected_opacity(o.opacity, tau_, ov, exponent_[p]));
         } else {
-          corrected = float(corrected_opacity(o.opacity, tau, ov, rays.exponent[p]));
+          corrected = float(corrected_opacity(o.opacity, tau_, ov, exponent_[p]));
         }
         if (!(corrected > 0.0f)) continue;
-        const float weight = (1.0f - rays.alpha[p]) * corrected;
+        const float weight = (1.0f - alpha_[p]) * corrected;
         float rgb[3];
         o.color.lookup3(cv, rgb);
-        for (int k = 0; k < 3; ++k) rays.color[p][k] += weight * rgb[k];
-        rays.alpha[p] += weight;
-        if (rays.alpha[p] >= termination) {
-          rays.done[p] = true, --active;
+        for (int k = 0; k < 3; ++k) color_[p][k] += weight * rgb[k];
+        alpha_[p] += weight;
+        if (alpha_[p] >= termination) {
+          end_ray(p);
           ++stats.rays_terminated_early;
         }
       }
     }
   }
+}
+
+void TileCompositor::finish(float* rgba) const {
   for (int y = 0; y < kTileSize; ++y)
     for (int x = 0; x < kTileSize; ++x) {
-      const int w = tx0 + x, h = ty0 + y, p = y * kTileSize + x;
-      if (w >= frame.width || h >= frame.height) continue;
-      float* out = rgba + (int64_t(h) * frame.width + w) * 4;
-      const float a = rays.alpha[p];
-      for (int k = 0; k < 3; ++k) out[k] = a > 0.0f ? rays.color[p][k] / a : 0.0f;
+      const int w = tx0_ + x, h = ty0_ + y, p = y * kTileSize + x;
+      if (w >= frame_.width || h >= frame_.height) continue;
+      float* out = rgba + (int64_t(h) * frame_.width + w) * 4;
+      const float a = alpha_[p];
+      for (int k = 0; k < 3; ++k) out[k] = a > 0.0f ? color_[p][k] / a : 0.0f;
       out[3] = a;
     }
 }
 
-}  // namespace
 
 void composite(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
                const std::vector<int32_t>* tiles, float* rgba, CompositeStats& stats) {
@@ -189,9 +200,11 @@ void composite(const SampleStore& store, const Frame& frame, const CompositeOpti
 #pragma omp parallel for schedule(dynamic, 4) reduction(+ : composited, nans, terminated)
   for (int64_t i = 0; i < n; ++i) {
     if (cancel_requested()) continue;  // Ctrl-C: the caller raises once the loop is done
-    CompositeStats local;
-    if (options.weight_channel >= 0) composite_tile<true>(store, frame, options, tau, (*tiles)[i], rgba, local);
-    else composite_tile<false>(store, frame, options, tau, (*tiles)[i], rgba, local);
+    TileCompositor tile(store, frame, options, tau);
+    tile.begin((*tiles)[i]);
+    tile.add_slices(0, frame.samples);
+    tile.finish(rgba);
+    const CompositeStats& local = tile.stats;
     composited += local.samples_composited, nans += local.samples_nan, terminated += local.rays_terminated_early;
   }
   stats.samples_composited += composited;

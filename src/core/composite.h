@@ -31,6 +31,53 @@ struct CompositeStats {
   int64_t samples_composited = 0;
   int64_t samples_nan = 0;
   int64_t rays_terminated_early = 0;
+
+  CompositeStats& operator+=(const CompositeStats& o) {
+    samples_composited += o.samples_composited, samples_nan += o.samples_nan;
+    rays_terminated_early += o.rays_terminated_early;
+    return *this;
+  }
+};
+
+constexpr int kTilePixels = kTileSize * kTileSize;
+
+/// Optical depth per unit distance, -ln(1 - a), at each opacity table entry (inf where
+/// a = 1): interpolating it instead of a lets one exp give the corrected opacity.
+std::vector<double> optical_depth_table(const Table1D& opacity);
+
+/// Front-to-back compositing of one tile's rays, a slice range at a time, so stage 3 can
+/// sample a depth window, composite it and then skip the rays that are done: a sample
+/// behind a ray that reached the termination opacity is never made.
+class TileCompositor {
+ public:
+  TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
+                 const std::vector<double>& tau);
+  void begin(int tile);
+  /// Composites the store's samples of slices [s_begin, s_end) of the current tile.
+  void add_slices(int s_begin, int s_end);
+  bool finished() const { return active_ == 0; }
+  /// Per tile pixel (y * kTileSize + x): slices >= this are not needed (0 once done).
+  const int* ray_end() const { return ray_end_; }
+  /// Writes the tile's pixels (colour not premultiplied, alpha) into rgba (H, W, 4).
+  void finish(float* rgba) const;
+  CompositeStats stats;
+
+ private:
+  template <bool Kernel>
+  void add_slices_impl(int s_begin, int s_end);
+  void end_ray(int p);
+
+  const SampleStore& store_;
+  const Frame& frame_;
+  const CompositeOptions& o_;
+  const std::vector<double>& tau_;
+  int tile_ = 0, tx0_ = 0, ty0_ = 0, active_ = 0;
+  float color_[kTilePixels][3];
+  float alpha_[kTilePixels];
+  float exponent_[kTilePixels];  // segment length / unit distance
+  int last_slice_[kTilePixels];  // slices >= this are behind geometry (or off the image)
+  int ray_end_[kTilePixels];
+  bool done_[kTilePixels];
 };
 
 /// Composites the pixels of `tiles` (all tiles if null) into rgba (height, width, 4):
