@@ -25,6 +25,7 @@ add_library(hybridvr_core STATIC
   src/core/rectilinear.cpp
   src/core/kernel.cpp
   src/core/composite.cpp
+  src/core/stage3.cpp
 )
 target_include_directories(hybridvr_core PUBLIC src/core)
 set_target_properties(hybridvr_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -8,6 +8,7 @@
 #include "cancel.h"
 #include "column.h"
 #include "schedule.h"
+#include "stage3.h"
 
 namespace hybridvr {
 namespace {
@@ -79,7 +80,7 @@ inline float to_total(double v) { return v == v ? float(v) : std::numeric_limits
 /// d / R < 1, with d from the sample's position as ColumnSpace::sample_point puts it.
 template <class W>
 bool splat_point(const Splat& sp, const W& weight, const ColumnSpace& space, const PixelRect& rect, int d0, int d1,
-                 SampleStore& store, SampleCounts& counts) {
+                 SampleStore& store, SampleCounts& counts, const int* ray_end = nullptr) {
   if (!(sp.R > 0.0)) return false;
   const double R2 = sp.R * sp.R;
   const int nc = sp.channels;
@@ -99,6 +100,7 @@ bool splat_point(const Splat& sp, const W& weight, const ColumnSpace& space, con
       int w0, w1;
       index_range(sp.c[0], r_row, space.ax_offset, space.ax_scale * lateral, rect.x0, rect.x1, w0, w1);
       for (int w = w0; w <= w1; ++w) {
+        if (ray_end && s >= ray_end[(h % kTileSize) * kTileSize + w % kTileSize]) continue;
         double p[3];
         space.sample_point(w, h, s, p);
         const double ex = p[0] - sp.c[0], ey = p[1] - sp.c[1], ez = p[2] - sp.c[2];
@@ -165,7 +167,36 @@ void check_store(const KernelPoints& points, const Frame& frame, const SampleSto
     throw std::invalid_argument(w + ": frame and sample store sizes differ");
 }
 
+/// Stage-3 items of the kernel sampler: points of one KernelPoints.
+class KernelWork : public Stage3Work {
+ public:
+  KernelWork(const KernelPoints& points, const Frame& frame, const KernelOptions& options, std::vector<int64_t> items)
+      : points_(points), options_(options), space_(column_space(frame)), items_(std::move(items)) {
+    footprints_of(points_, &items_, frame, options.min_radius, std::numeric_limits<int64_t>::max(), footprints,
+                  radii_);
+  }
+  bool sample(int64_t k, const PixelRect& rect, int d0, int d1, const int* ray_end, SampleStore& store,
+              SampleCounts& counts) const override {
+    const Splat sp = load_splat(points_, items_[k], radii_[k]);
+    return dispatch_weight(options_.weight, options_.epsilon, [&](const auto& weight) {
+      return splat_point(sp, weight, space_, rect, d0, d1, store, counts, ray_end);
+    });
+  }
+
+ private:
+  KernelPoints points_;
+  KernelOptions options_;
+  ColumnSpace space_;
+  std::vector<int64_t> items_;
+  std::vector<double> radii_;
+};
+
 }  // namespace
+
+std::unique_ptr<Stage3Work> kernel_stage3_work(const KernelPoints& points, const Frame& frame,
+                                               const KernelOptions& options, std::vector<int64_t> items) {
+  return std::make_unique<KernelWork>(points, frame, options, std::move(items));
+}
 
 bool parse_kernel_weight(const std::string& name, KernelWeight& out) {
   if (name == "paper") return out = KernelWeight::Paper, true;

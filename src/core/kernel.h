@@ -11,6 +11,7 @@
 // always summed in the same order, whatever the thread count.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@
 #include "frame.h"
 #include "mesh_view.h"
 #include "sample_store.h"
+#include "stage3.h"
 
 namespace hybridvr {
 
@@ -84,5 +86,9 @@ std::vector<int64_t> kernel_stage1(const KernelPoints& points, const Frame& fram
 void kernel_stage3(const KernelPoints& points, const Frame& frame, const KernelOptions& options,
                    const std::vector<int64_t>& items, const std::vector<int32_t>& own_tiles, SampleStore& store,
                    KernelStats& stats);
+
+/// Points `items` as stage-3 work for stage3_composite (the arrays must outlive it).
+std::unique_ptr<Stage3Work> kernel_stage3_work(const KernelPoints& points, const Frame& frame,
+                                               const KernelOptions& options, std::vector<int64_t> items);
 
 }  // namespace hybridvr

@@ -8,6 +8,7 @@
 #include "cancel.h"
 #include "column.h"
 #include "schedule.h"
+#include "stage3.h"
 
 namespace hybridvr {
 namespace {
@@ -146,11 +147,13 @@ struct RunWriter {
   SampleStore& store;
   Interpolator<Shape>& interp;
   int channels;
+  const int* ray_end = nullptr;  // stage 3 fused with compositing: slices a tile's rays still need
   int64_t written = 0, overlaps = 0;
 
   void operator()(int w, int h, int s_first, int s_last) {
     const int tile = store.tile_of(w, h);
     const int in_slice = (h % kTileSize) * kTileSize + w % kTileSize;
+    if (ray_end) s_last = std::min(s_last, ray_end[in_slice] - 1);
     // A run may cross bricks in depth; each brick is touched once per piece.
     for (int s = s_first; s <= s_last;) {
       const int chunk = s / kChunkDepth;
@@ -217,12 +220,13 @@ void rasterize_signed(const LoadedElement<Shape>& el, const ElementTets& geometr
 /// single thread owns). Returns the number of samples newly filled.
 template <class Shape>
 int64_t rasterize_element(const MeshView& mesh, const Frame& frame, const ColumnSpace& space, int64_t e,
-                          const Footprint& fp, const PixelRect& rect, SampleStore& store, int64_t& overlaps) {
+                          const Footprint& fp, const PixelRect& rect, SampleStore& store, int64_t& overlaps,
+                          const int* ray_end = nullptr) {
   const LoadedElement<Shape> el(mesh, e);
   ElementTets geometry;
   build_element_tets<Shape>(el.world, el.world_diag, geometry);
   Interpolator<Shape> interp(el);
-  RunWriter<Shape> write{space, store, interp, el.channels};
+  RunWriter<Shape> write{space, store, interp, el.channels, ray_end};
   if (!geometry.signs_agree) {
     rasterize_signed(el, geometry, frame, space, fp, rect, write);
   } else {
@@ -306,7 +310,42 @@ void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector
   store.add_overlapping_writes(counts.overlaps);
 }
 
+/// Stage-3 items of the rasterizer: elements of one mesh.
+class RasterWork : public Stage3Work {
+ public:
+  RasterWork(const MeshView& mesh, const Frame& frame, std::vector<int64_t> elements)
+      : mesh_(mesh), frame_(frame), space_(column_space(frame)), elements_(std::move(elements)) {
+    footprints.resize(elements_.size());
+#pragma omp parallel for schedule(static, 256)
+    for (int64_t i = 0; i < int64_t(elements_.size()); ++i)
+      footprints[i] = element_footprint(mesh_, frame_, elements_[i], std::numeric_limits<int64_t>::max());
+  }
+  bool sample(int64_t i, const PixelRect& rect, int d0, int d1, const int* ray_end, SampleStore& store,
+              SampleCounts& counts) const override {
+    Footprint fp = footprints[i];
+    fp.d0 = d0, fp.d1 = d1;
+    int64_t n = 0;
+    dispatch_cell_type(mesh_.cell_types[elements_[i]], [&](auto shape) {
+      n = rasterize_element<decltype(shape)>(mesh_, frame_, space_, elements_[i], fp, rect, store, counts.overlaps,
+                                             ray_end);
+    });
+    counts.written += n;
+    return n > 0;
+  }
+
+ private:
+  MeshView mesh_;
+  Frame frame_;
+  ColumnSpace space_;
+  std::vector<int64_t> elements_;
+};
+
 }  // namespace
+
+std::unique_ptr<Stage3Work> raster_stage3_work(const MeshView& mesh, const Frame& frame,
+                                               std::vector<int64_t> elements) {
+  return std::make_unique<RasterWork>(mesh, frame, std::move(elements));
+}
 
 Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e, int64_t large_element_samples) {
   Footprint fp{0, -1, 0, -1, 0, -1, 0, Footprint::Unsupported};

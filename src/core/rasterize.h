@@ -7,12 +7,14 @@
 // so writes need no locks and the result does not depend on the thread count.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "footprint.h"
 #include "frame.h"
 #include "mesh_view.h"
 #include "sample_store.h"
+#include "stage3.h"
 
 namespace hybridvr {
 
@@ -49,6 +51,10 @@ std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame,
 /// anywhere get a nearest-rule candidate: see add_nearest_candidates).
 std::vector<uint8_t> rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
                                       const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats);
+
+/// Elements of `mesh` as stage-3 work for stage3_composite (the mesh must outlive it).
+std::unique_ptr<Stage3Work> raster_stage3_work(const MeshView& mesh, const Frame& frame,
+                                               std::vector<int64_t> elements);
 
 /// Adds the nearest-rule candidates of `elements` (which contain no sample) to the store.
 void add_nearest_candidates(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,

@@ -58,12 +58,6 @@ WorldRay world_ray(const ColumnSpace& space, const WorldRays& r, int w, int h) {
   return ray;
 }
 
-/// Whether coordinate p lies in the block's half-open extent along one axis.
-inline bool inside_axis(const GridBlock& b, int a, double p) {
-  const double hi = b.axis[a][b.cells[a]];
-  return p >= b.axis[a][0] && (p < hi || (b.closed_hi[a] && p == hi));
-}
-
 /// Index of the cell holding p along one axis, walking from the previous one (samples
 /// along a ray move monotonically, so this is O(1) per sample).
 inline int walk_cell(const double* axis, int cells, double p, int i) {
@@ -74,7 +68,7 @@ inline int walk_cell(const double* axis, int cells, double p, int i) {
 
 /// The per-brick kernel: writes the samples the brick owns inside `rect`.
 int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRays& rays, const Footprint& fp,
-                     const PixelRect& rect, SampleStore& store) {
+                     const PixelRect& rect, SampleStore& store, const int* ray_end = nullptr) {
   // 1 / cell length per axis, so a sample's weights cost a multiply, not a divide.
   thread_local std::vector<double> inv_length[3];
   for (int a = 0; a < 3; ++a) {
@@ -83,29 +77,33 @@ int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRa
   }
   int64_t written = 0;
   float values[kMaxChannels];
+  double lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) lo[a] = b.axis[a][0], hi[a] = b.axis[a][b.cells[a]];
   for (int h = rect.y0; h <= rect.y1; ++h)
     for (int w = rect.x0; w <= rect.x1; ++w) {
+      const int in_slice = (h % kTileSize) * kTileSize + w % kTileSize;
+      const int d_last = ray_end ? std::min(fp.d1, ray_end[in_slice] - 1) : fp.d1;
+      if (d_last < fp.d0) continue;  // the ray is done (or its rest is behind geometry)
       const WorldRay ray = world_ray(space, rays, w, h);
       // Depths where the ray is inside the brick's box (the slab test), widened by a
       // sample on each side: the exact per-sample test below decides.
       double z0 = -std::numeric_limits<double>::infinity(), z1 = -z0;
       bool misses = false;
       for (int a = 0; a < 3; ++a) {
-        const double lo = b.axis[a][0], hi = b.axis[a][b.cells[a]];
         if (ray.dir[a] == 0.0) {
-          misses |= ray.base[a] < lo || ray.base[a] > hi;
+          misses |= ray.base[a] < lo[a] || ray.base[a] > hi[a];
           continue;
         }
-        double t0 = (lo - ray.base[a]) / ray.dir[a], t1 = (hi - ray.base[a]) / ray.dir[a];
+        const double inv = 1.0 / ray.dir[a];
+        double t0 = (lo[a] - ray.base[a]) * inv, t1 = (hi[a] - ray.base[a]) * inv;
         if (t0 > t1) std::swap(t0, t1);
         z0 = std::max(z0, t0), z1 = std::min(z1, t1);
       }
       if (misses || !(z0 <= z1)) continue;
       const double s_lo = std::max(double(fp.d0), std::floor(space.depth_of(z0)));
-      const double s_hi = std::min(double(fp.d1), std::ceil(space.depth_of(z1)));
+      const double s_hi = std::min(double(d_last), std::ceil(space.depth_of(z1)));
       if (s_lo > s_hi) continue;
       const int tile = store.tile_of(w, h);
-      const int in_slice = (h % kTileSize) * kTileSize + w % kTileSize;
       int cell[3] = {-1, -1, -1};
       for (int s = int(s_lo), s_last = int(s_hi); s <= s_last;) {
         const int chunk = s / kChunkDepth;
@@ -114,7 +112,9 @@ int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRa
         for (; s <= chunk_end; ++s) {
           const double z = space.slice_z(s);
           const double p[3] = {ray.base[0] + z * ray.dir[0], ray.base[1] + z * ray.dir[1], ray.base[2] + z * ray.dir[2]};
-          if (!inside_axis(b, 0, p[0]) || !inside_axis(b, 1, p[1]) || !inside_axis(b, 2, p[2])) continue;
+          bool inside = true;
+          for (int a = 0; a < 3; ++a) inside &= p[a] >= lo[a] && (p[a] < hi[a] || (b.closed_hi[a] && p[a] == hi[a]));
+          if (!inside) continue;
           double f[3];
           for (int a = 0; a < 3; ++a) {
             const double* axis = b.axis[a];
@@ -162,7 +162,37 @@ void sample_bricks(const std::vector<GridBlock>& bricks, const std::vector<int64
   stats.samples_written += counts.written;
 }
 
+/// Stage-3 items of the direct path: bricks.
+class DirectWork : public Stage3Work {
+ public:
+  DirectWork(std::vector<GridBlock> bricks, const Frame& frame, const WorldRays& rays)
+      : bricks_(std::move(bricks)), rays_(rays), space_(column_space(frame)) {
+    footprints.resize(bricks_.size());
+#pragma omp parallel for schedule(static, 64)
+    for (int64_t i = 0; i < int64_t(bricks_.size()); ++i)
+      footprints[i] = brick_footprint(bricks_[i], frame, rays_, std::numeric_limits<int64_t>::max());
+  }
+  bool sample(int64_t i, const PixelRect& rect, int d0, int d1, const int* ray_end, SampleStore& store,
+              SampleCounts& counts) const override {
+    Footprint fp = footprints[i];
+    fp.d0 = d0, fp.d1 = d1;
+    const int64_t n = sample_brick(bricks_[i], space_, rays_, fp, rect, store, ray_end);
+    counts.written += n;
+    return n > 0;
+  }
+
+ private:
+  std::vector<GridBlock> bricks_;
+  WorldRays rays_;
+  ColumnSpace space_;
+};
+
 }  // namespace
+
+std::unique_ptr<Stage3Work> direct_stage3_work(std::vector<GridBlock> bricks, const Frame& frame,
+                                               const WorldRays& rays) {
+  return std::make_unique<DirectWork>(std::move(bricks), frame, rays);
+}
 
 Footprint brick_footprint(const GridBlock& b, const Frame& frame, const WorldRays& rays,
                           int64_t large_element_samples) {

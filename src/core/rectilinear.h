@@ -12,12 +12,14 @@
 // written by exactly one brick of one piece.
 #pragma once
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "footprint.h"
 #include "frame.h"
 #include "mesh_view.h"
 #include "sample_store.h"
+#include "stage3.h"
 
 namespace hybridvr {
 
@@ -70,5 +72,9 @@ std::vector<int64_t> direct_stage1(const std::vector<GridBlock>& bricks, const F
 /// Stage 3: samples `bricks` over the tiles in `own_tiles` only.
 void direct_stage3(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,
                    const std::vector<int32_t>& own_tiles, SampleStore& store, DirectStats& stats);
+
+/// Bricks as stage-3 work for stage3_composite (their arrays must outlive it).
+std::unique_ptr<Stage3Work> direct_stage3_work(std::vector<GridBlock> bricks, const Frame& frame,
+                                               const WorldRays& rays);
 
 }  // namespace hybridvr

@@ -141,6 +141,16 @@ int64_t SampleStore::merge(const int64_t* runs, int64_t num_runs, const float* v
   return filled;
 }
 
+void SampleStore::release_chunks(int tile, int first, int last) {
+  for (int chunk = std::max(0, first); chunk <= std::min(last, chunks_ - 1); ++chunk) {
+    auto& slot = bricks_[index(tile, chunk)];
+    if (slot) {
+      slot.reset();
+      bytes_ -= brick_bytes();
+    }
+  }
+}
+
 void SampleStore::release(const std::vector<int32_t>& tiles) {
   for (int32_t tile : tiles)
     for (int chunk = 0; chunk < chunks_; ++chunk) {

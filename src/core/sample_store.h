@@ -117,6 +117,9 @@ class SampleStore {
                 const Candidate* candidates, int64_t num_candidates);
   /// Frees the bricks of the given tiles (after they were sent away).
   void release(const std::vector<int32_t>& tiles);
+  /// Frees the bricks of one tile's chunks [first, last] (after compositing them). Only
+  /// the thread that owns `tile` may call this.
+  void release_chunks(int tile, int first, int last);
 
  private:
   size_t index(int tile, int chunk) const { return static_cast<size_t>(tile) * chunks_ + chunk; }

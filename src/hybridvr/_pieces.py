@@ -8,7 +8,9 @@ cells for the direct path, kernel points for the kernel sampler) and offers:
 - ``packet(which)``: deferred items ``which`` as a self-contained message;
 - ``unpack(message)``: the received items of a message (or None);
 - ``stage3(store, own_tiles, received, stats)``: samples own deferred and received
-  items over the rank's own tiles.
+  items over the rank's own tiles;
+- ``works(received)``: the same items as core stage-3 work, for stage 3 fused with
+  compositing (``_core.composite(..., works=...)``), which skips rays that are done.
 
 :class:`hybridvr._scheme.RankFrame` runs these around the exchange, whatever the sampler.
 """
@@ -97,6 +99,11 @@ class MeshPiece:
             replies[source] = wrote
         return wrote_own.astype(bool), replies
 
+    def works(self, received):
+        frame = self.scene.core_frame
+        return [_core.raster_work(self.mesh, frame, self.deferred)] + \
+            [_core.raster_work(mesh, frame, np.arange(count, dtype=np.int64)) for _, (mesh, count) in received]
+
     def add_nearest_candidates(self, store, elements):
         s = self.scene
         _core.add_nearest_candidates(store, self.mesh, s.core_frame, elements, s.tables.opacity_table,
@@ -160,6 +167,11 @@ class GridPiece:
             grids.append(_core.GridArrays(*axes, fields, [p for _, p in self.fields], [bool(v) for v in closed]))
         return grids
 
+    def works(self, received):
+        grids = [self.grid] + [g for _, brick_grids in received for g in brick_grids]
+        bricks = [self.deferred] + [None] * (len(grids) - 1)
+        return [_core.direct_work(grids, bricks, self.scene.core_frame, self.scene.world_basis)]
+
     def stage3(self, store, own_tiles, received, stats):
         s = self.scene
         grids = [self.grid] + [g for _, brick_grids in received for g in brick_grids]
@@ -221,6 +233,12 @@ class KernelPiece:
             return None
         values = [message[f"kp_values{c}"] for c in range(len(self.values))]
         return self._points(message["kp_centers"], message["kp_radii"], values), len(message["kp_radii"])
+
+    def works(self, received):
+        frame = self.scene.core_frame
+        kernel, epsilon, min_radius = self._options()
+        work = [(self.points, self.deferred)] + [(points, np.arange(n, dtype=np.int64)) for _, (points, n) in received]
+        return [_core.kernel_work(points, frame, items, kernel, epsilon, min_radius) for points, items in work]
 
     def stage3(self, store, own_tiles, received, stats):
         frame = self.scene.core_frame

@@ -126,14 +126,22 @@ class RankFrame:
                 self.stats["elements_received"] += len(items) if isinstance(items, list) else items[1]
 
     # --- stage 3 -------------------------------------------------------------------------
-    def stage3(self, own_tiles):
-        """Samples own and received deferred items over this rank's tiles; returns the
-        wrote flags to send back to each element's origin (nearest rule)."""
+    def _count_kept(self, own_tiles):
         # Stage-1 samples that stayed here: those in own tiles (counted before the
         # exchange when there was one), without rescanning the store.
         tile_samples = getattr(self, "tile_samples", None)
         self.samples_kept = int(tile_samples[own_tiles].sum()) if tile_samples is not None \
             else self.stats["samples_stage1"]
+
+    def stage3_and_composite(self, own_tiles):
+        """Stage 3 fused with compositing (see composite): the blocks of own tiles."""
+        self._count_kept(own_tiles)
+        return self.composite(own_tiles, works=self.sampler.works(getattr(self, "received", [])))
+
+    def stage3(self, own_tiles):
+        """Samples own and received deferred items over this rank's tiles; returns the
+        wrote flags to send back to each element's origin (nearest rule)."""
+        self._count_kept(own_tiles)
         self.wrote, replies = self.sampler.stage3(self.store, own_tiles, getattr(self, "received", []), self.stats)
         return {source: {"wrote": wrote} for source, wrote in replies.items()}
 
@@ -162,8 +170,9 @@ class RankFrame:
                 self.store.merge(message["runs"], message["values"], message["cand_ints"], message["cand_floats"])
 
     # --- composite ---------------------------------------------------------------------
-    def composite(self, own_tiles):
-        """Composites this rank's tiles; returns (tiles, their pixel blocks, TILE_SIZE^2 x 4 each)."""
+    def composite(self, own_tiles, works=None):
+        """Composites this rank's tiles; returns (tiles, their pixel blocks, TILE_SIZE^2 x 4 each).
+        With `works` (stage 3 fused with compositing), samples them on the way."""
         s = self.scene
         self.stats["samples_nearest"] += self.store.resolve_candidates()
         kernel = {} if s.kernel is None else dict(
@@ -171,7 +180,10 @@ class RankFrame:
         rgba, stats = _core.composite(
             self.store, s.core_frame, s.tables.color_table, s.tables.color_domain, s.tables.opacity_table,
             s.tables.opacity_domain, 0, s.opacity_channel, s.unit_distance, s.early_termination,
-            s.background_depth, own_tiles, **kernel)
+            s.background_depth, own_tiles, works=works, **kernel)
+        self.stats["samples_stage3"] += stats["samples_written"]
+        self.stats["samples_overlapping"] += stats["overlapping_writes"]
+        self.stats["kernel_updates"] += stats["kernel_updates"]
         self.stats["samples_nan"] += stats["samples_nan"]
         self.stats["samples_composited"] += stats["samples_composited"]
         self.stats["sample_store_peak_bytes"] = self.store.peak_bytes

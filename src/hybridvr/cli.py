@@ -1,4 +1,4 @@
-"""The ``hybridvr`` command: ``demo``, ``render FILE.npz`` (also under mpiexec) and ``simulate``."""
+"""The ``hybridvr`` command: ``demo [--kind K]``, ``render FILE.npz`` (also under mpiexec) and ``simulate``."""
 
 from __future__ import annotations
 
@@ -10,9 +10,16 @@ import sys
 from . import errors
 
 EXIT_ERROR = 2
-# Three translucent bands of the demo density: the halo, the shell and the blobs.
+# Three translucent bands of the demo density: the halo, the shell and the blobs (tets, hexes, grid, curvilinear).
 DEMO_OPACITY = [(0.0, 0.0), (0.04, 0.0), (0.07, 0.08), (0.1, 0.0), (0.2, 0.0), (0.3, 0.5), (0.36, 0.0),
                 (0.5, 0.0), (0.62, 0.9), (1.0, 1.0)]
+# The point clusters' density spans three decades (Plummer profiles): opacity rises over it
+# and the colormap is laid out on log10(density) in [-3, 0].
+DEMO_POINTS_OPACITY = [(0.0, 0.0), (0.0005, 0.0), (0.002, 0.03), (0.01, 0.08), (0.05, 0.2), (0.3, 0.5),
+                       (1.0, 0.9)]
+DEMO_POINTS_LOG_RANGE = (-3.0, 0.0)
+#: Camera zoom of each demo (with --camera outside and no --zoom): the data fill the frame.
+DEMO_ZOOM = {"tets": 1.3, "hexes": 1.3, "grid": 1.3, "curvilinear": 1.3, "points": 1.8}
 
 
 def _size(text):
@@ -54,20 +61,46 @@ def _add_view_options(p):
     p.add_argument("--stats", action="store_true", help="print the work counters as JSON")
 
 
+DEMO_KINDS = ("tets", "hexes", "grid", "curvilinear", "points")
+SAMPLER_CHOICES = ("auto", "raster", "direct", "kernel")
+KERNEL_CHOICES = ("paper", "inverse_square", "wendland")
+
+
+def _add_sampler_options(p):
+    p.add_argument("--sampler", choices=SAMPLER_CHOICES, default="auto",
+                   help="auto (the default: the data kind's own, i.e. raster for meshes and curvilinear grids, "
+                        "direct for rectilinear grids, kernel for point clouds), raster (3D rasterization; "
+                        "not for point clouds), direct (rectilinear grids only) or kernel (each point or element "
+                        "spread over its radius)")
+    p.add_argument("--kernel", choices=KERNEL_CHOICES, default="paper",
+                   help="weight function of the kernel sampler (default paper)")
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="hybridvr", description="Hybrid sample-based volume renderer.")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="render the built-in synthetic data set",
-                          description="Render a built-in deterministic perturbed tet mesh (about 200 K tets).")
-    demo.add_argument("--tets", type=int, default=200_000, help="approximate number of tets (default 200000)")
+    demo = sub.add_parser(
+        "demo", help="render a built-in synthetic data set",
+        description="Render a built-in deterministic data set (hybridvr.demo): a perturbed tet mesh of about "
+                    "200 K tets (tets, the default), a perturbed hex mesh of 59 K hexes (hexes), a 64^3 uniform "
+                    "grid (grid), all three of the same density field; a twisted curvilinear bulb (curvilinear); "
+                    "or 100 K particles in four clusters (points).")
+    demo.add_argument("--kind", choices=DEMO_KINDS, default="tets",
+                      help="which data set (default tets; see above)")
+    demo.add_argument("--tets", type=int, default=None,
+                      help="approximate number of tets, with --kind tets (default 200000)")
+    _add_sampler_options(demo)
     _add_view_options(demo)
     demo.set_defaults(background=(0.05, 0.05, 0.08))
     demo.set_defaults(output="demo.png")
-    render = sub.add_parser("render", help="render an .npz mesh file",
-                            description="Render a mesh stored in hybridvr's .npz layout (see hybridvr.npz).")
+    render = sub.add_parser(
+        "render", help="render an .npz data file",
+        description="Render a data set stored in hybridvr's .npz layout (see hybridvr.npz): an unstructured mesh, "
+                    "a rectilinear or curvilinear grid, or a point cloud, as the file's 'kind' says.")
     render.add_argument("file", help="input .npz file")
     render.add_argument("--field", default=None, help="colour field (name, name:magnitude, name:x)")
     render.add_argument("--opacity-field", default=None, help="field that drives opacity (default: --field)")
+    _add_sampler_options(render)
     _add_view_options(render)
     simulate = sub.add_parser(
         "simulate", help="render on P virtual ranks and print the per-rank work",
@@ -78,6 +111,7 @@ def build_parser():
     simulate.add_argument("--tets", type=int, default=200_000, help="demo data size when no file is given")
     simulate.add_argument("--field", default=None, help="colour field (name, name:magnitude, name:x)")
     simulate.add_argument("--opacity-field", default=None, help="field that drives opacity (default: --field)")
+    _add_sampler_options(simulate)
     _add_view_options(simulate)
     simulate.set_defaults(output="simulate.png")
     return parser
@@ -151,23 +185,48 @@ def _progress(message):
         yield lambda stage: status.update(f"{message}: {stage}")
 
 
-def _data(args):
-    """(mesh, colour field, opacity field, transfer function) of the command's data."""
+def _demo_data(kind, tets):
+    """The built-in data set of ``hybridvr demo --kind KIND``."""
+    from . import demo
     from .mesh import UnstructuredMesh
+
+    if tets is not None and kind != "tets":
+        raise errors.InvalidParameterError(f"--tets {tets}: applies to --kind tets only, not --kind {kind}")
+    if kind in ("tets", "hexes"):
+        d = demo.demo_tets(target_tets=200_000 if tets is None else tets) if kind == "tets" else demo.demo_hexes()
+        block = "tetra" if kind == "tets" else "hexahedron"
+        return UnstructuredMesh(d["points"], {block: d[block]}, point_data=d["point_data"], cell_data=d["cell_data"])
+    return {"grid": demo.demo_grid, "curvilinear": demo.demo_curvilinear, "points": demo.demo_points}[kind]()
+
+
+def _demo_transfer_function(kind, colormap):
+    """Each demo's look: the bands of DEMO_OPACITY on the demo density (all kinds but points),
+    or, for the points, DEMO_POINTS_OPACITY with the colormap spread over log10(density)."""
+    import numpy as np
+
+    from .transfer import TransferFunction
+
+    if kind != "points":
+        return TransferFunction(colormap=colormap or "turbo", range=(0.0, 0.8), opacity=DEMO_OPACITY)
+    exponents = np.linspace(*DEMO_POINTS_LOG_RANGE, 16)
+    rgb = TransferFunction(colormap=colormap or "inferno", range=DEMO_POINTS_LOG_RANGE).color(exponents)
+    colors = [(float(10.0**e), tuple(float(c) for c in row)) for e, row in zip(exponents, rgb)]
+    return TransferFunction(colors=[(0.0, colors[0][1])] + colors, opacity=DEMO_POINTS_OPACITY)
+
+
+def _data(args):
+    """(data, colour field, opacity field, transfer function, is_demo) of the command's data."""
     from .transfer import TransferFunction
 
     if args.command == "demo" or (args.command == "simulate" and args.file is None):
-        from .demo import demo_tets
-
-        data = demo_tets(target_tets=args.tets)
-        mesh = UnstructuredMesh(data["points"], {"tetra": data["tetra"]}, point_data=data["point_data"],
-                                cell_data=data["cell_data"])
-        tf = TransferFunction(colormap=args.colormap or "turbo", range=(0.0, 0.8), opacity=DEMO_OPACITY)
-        return mesh, getattr(args, "field", None) or "density", getattr(args, "opacity_field", None), tf, True
+        kind = getattr(args, "kind", "tets")
+        data = _demo_data(kind, args.tets)
+        tf = _demo_transfer_function(kind, args.colormap)
+        return data, getattr(args, "field", None) or "density", getattr(args, "opacity_field", None), tf, kind
     from .npz import load_npz
 
-    mesh = load_npz(args.file)
-    return mesh, args.field, args.opacity_field, TransferFunction(colormap=args.colormap or "viridis"), False
+    data = load_npz(args.file)
+    return data, args.field, args.opacity_field, TransferFunction(colormap=args.colormap or "viridis"), None
 
 
 def _run(args):
@@ -175,10 +234,10 @@ def _run(args):
     from .render import render
     from .result import check_output_path
 
-    mesh, field, opacity_field, tf, is_demo = _data(args)
+    mesh, field, opacity_field, tf, demo_kind = _data(args)
     camera = _camera(args, mesh.bounds)
-    if is_demo and args.camera == "outside" and args.zoom == 1.0:
-        camera.zoom(1.3)  # the demo's blobs fill the frame better
+    if demo_kind is not None and args.camera == "outside" and args.zoom == 1.0:
+        camera.zoom(DEMO_ZOOM[demo_kind])  # the demo's features fill the frame better
     if args.command == "simulate":
         comm = SimulatedComm(args.ranks) if args.ranks >= 1 else None
         if comm is None:
@@ -195,6 +254,7 @@ def _run(args):
         result = render(data, field, opacity_field=opacity_field, camera=camera,
                         transfer_function=tf, width=width, height=height, samples=args.samples,
                         small_elements=args.small_elements, large_element_samples=args.large_element_samples,
+                        sampler=args.sampler, kernel=args.kernel,
                         background=args.background, threads=args.threads, progress=progress, comm=comm)
     if not is_root:
         return

@@ -9,9 +9,10 @@ any Kuhn tet or hexahedron corner tet with under 5% of its regular volume, the
 moves of that cell's nodes are halved until none does, so every cell is valid
 for any seed.  Nodes on the box faces are not moved: the mesh fills the box.
 
-Two more data kinds have demos of their own, returned as objects rather than dicts:
+The other data kinds have demos of their own, returned as objects rather than dicts:
+:func:`demo_grid`, a uniform grid of the same ``density`` field;
 :func:`demo_curvilinear`, a left-handed body of revolution whose innermost cells
-collapse onto its axis (what real curvilinear grids look like), and
+collapse onto its axis (what real curvilinear grids look like); and
 :func:`demo_points`, Plummer-like clusters of particles.
 """
 
@@ -25,7 +26,7 @@ import numpy as np
 
 from hybridvr.errors import InvalidMeshError, InvalidParameterError
 
-__all__ = ["demo_curvilinear", "demo_density", "demo_hexes", "demo_points", "demo_tets", "tet_volumes"]
+__all__ = ["demo_curvilinear", "demo_density", "demo_grid", "demo_hexes", "demo_points", "demo_tets", "tet_volumes"]
 
 # VTK hexahedron corner order as (dx, dy, dz) offsets in a grid cube.
 _HEX_CORNERS = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0),
@@ -219,6 +220,50 @@ def demo_hexes(n=40, *, seed=0, jitter=0.3):
     """
     points, hexes = _grid(n, seed, jitter)
     return _mesh(points, hexes, "hexahedron")
+
+
+def demo_grid(n=64, *, seed=0):
+    """A uniform grid of ``[-1, 1]^3`` with the same field as :func:`demo_tets`.
+
+    Uniform: every axis is ``numpy.linspace(-1, 1, n)`` (spacing ``2 / (n - 1)``, the
+    unperturbed nodes of :func:`demo_tets`, with the ends exactly at -1 and 1), so it
+    is what ``RectilinearGrid.uniform((n, n, n), origin=(-1, -1, -1))`` gives up to
+    rounding. Rendered by the direct sampler (``sampler="auto"``). Nothing is random.
+
+    Parameters
+    ----------
+    n : int, default 64
+        Nodes per axis (>= 2); the grid has ``(n - 1)**3`` cells.
+    seed : int, default 0
+        Accepted for the same call signature as the other demos; a uniform grid has
+        nothing to perturb, so every seed gives identical arrays.
+
+    Returns
+    -------
+    hybridvr.rectilinear.RectilinearGrid
+        (Not a dict, unlike :func:`demo_tets`.) Point field ``"density"``, shaped
+        (n, n, n) and indexed [i, j, k] = (x, y, z) (:func:`demo_density` at the
+        nodes), and cell field ``"region"``, (n-1, n-1, n-1) float64: the octant (0-7)
+        of each cell's centre, as for :func:`demo_tets`.
+
+    Examples
+    --------
+    >>> grid = demo_grid(5)
+    >>> grid.dims, grid.num_cells, grid.bounds
+    ((5, 5, 5), 64, (-1.0, 1.0, -1.0, 1.0, -1.0, 1.0))
+    >>> grid.point_data["density"].shape, sorted(set(grid.cell_data["region"].ravel().tolist()))
+    ((5, 5, 5), [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+    """
+    from .rectilinear import RectilinearGrid
+
+    n = _check_int(n, "n", 2)
+    _check_int(seed, "seed", 0)
+    axis = np.linspace(-1.0, 1.0, n)
+    nodes = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)  # (n, n, n, 3)
+    density = demo_density(nodes.reshape(-1, 3)).reshape(n, n, n)
+    centre = 0.5 * (axis[:-1] + axis[1:]) > 0
+    region = (centre[:, None, None] * 1 + centre[None, :, None] * 2 + centre[None, None, :] * 4).astype(np.float64)
+    return RectilinearGrid(axis, axis, axis, point_data={"density": density}, cell_data={"region": region})
 
 
 def _jittered_stations(lo, hi, count, rng, amount=0.25):

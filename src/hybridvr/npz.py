@@ -32,8 +32,15 @@ says which; without it the file is an unstructured mesh (the original layout).
 ``radius_factor`` (optional)
     0-d float, default 2.0.
 
-``kind = "rectilinear"`` is reserved for :class:`RectilinearGrid`
-(``hybridvr.rectilinear``); its reader and writer go into ``_KINDS`` below.
+``kind = "rectilinear"`` (:class:`~hybridvr.rectilinear.RectilinearGrid`)
+
+``x``, ``y``, ``z``
+    (nx,), (ny,), (nz,) strictly increasing float node coordinates of each axis.
+``point_data/NAME``
+    (nx, ny, nz) or (nx, ny, nz, c) node field NAME, indexed [i, j, k] = (x, y, z),
+    or flat with x fastest (VTK image data order).
+``cell_data/NAME``
+    (nx-1, ny-1, nz-1)[, c] cell field NAME, or flat with x fastest.
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ from .curvilinear import CurvilinearGrid
 from .errors import InvalidMeshError, InvalidParameterError, ReadError
 from .mesh import CELL_BLOCKS, UnstructuredMesh
 from .points import PointCloud
+from .rectilinear import RectilinearGrid
 
 
 def _fields(archive, prefix):
@@ -85,6 +93,11 @@ def _read_points(archive, path):
     return PointCloud(positions, _fields(archive, "point_data/"), radius, **factor)
 
 
+def _read_rectilinear(archive, path):
+    axes = [_require(archive, path, "rectilinear", key) for key in ("x", "y", "z")]
+    return RectilinearGrid(*axes, point_data=_fields(archive, "point_data/"), cell_data=_fields(archive, "cell_data/"))
+
+
 def _write_unstructured(mesh):
     arrays = {"points": mesh.points}
     for name, (code, k) in CELL_BLOCKS.items():
@@ -116,11 +129,20 @@ def _write_points(cloud):
     return arrays
 
 
-#: kind -> (class, reader, writer). "rectilinear" (hybridvr.rectilinear.RectilinearGrid) goes here.
+def _write_rectilinear(grid):
+    # Fields are (nx, ny, nz[, c]) views, possibly transposed; numpy.savez writes them in that index order.
+    arrays = {"kind": np.array("rectilinear"), "x": grid.axes[0], "y": grid.axes[1], "z": grid.axes[2]}
+    arrays.update({f"point_data/{k}": v for k, v in grid.point_data.items()})
+    arrays.update({f"cell_data/{k}": v for k, v in grid.cell_data.items()})
+    return arrays
+
+
+#: kind -> (class, reader, writer).
 _KINDS = {
     "unstructured": (UnstructuredMesh, _read_unstructured, _write_unstructured),
     "curvilinear": (CurvilinearGrid, _read_curvilinear, _write_curvilinear),
     "points": (PointCloud, _read_points, _write_points),
+    "rectilinear": (RectilinearGrid, _read_rectilinear, _write_rectilinear),
 }
 
 
@@ -142,7 +164,7 @@ def load_npz(path):
 
     Returns
     -------
-    UnstructuredMesh, CurvilinearGrid or PointCloud
+    UnstructuredMesh, CurvilinearGrid, PointCloud or RectilinearGrid
         As the file's ``kind`` says (UnstructuredMesh when it has none).
 
     Raises
@@ -162,6 +184,10 @@ def load_npz(path):
     >>> np.savez(path, kind="points", positions=np.eye(3), radius=0.5)
     >>> npz.load_npz(path)
     PointCloud(3 points, radius=0.5, radius_factor=2, fields=[])
+    >>> np.savez(path, kind="rectilinear", x=[0.0, 1.0], y=[0.0, 1.0], z=[0.0, 0.5, 2.0],
+    ...          **{"point_data/f": np.zeros((2, 2, 3))})
+    >>> npz.load_npz(path)
+    RectilinearGrid(dims=(2, 2, 3), bounds=(0.0, 1.0, 0.0, 1.0, 0.0, 2.0), fields=['f'])
     """
     path = Path(path)
     if not path.is_file():
@@ -183,7 +209,7 @@ def load_npz(path):
 
 
 def save_npz(path, data):
-    """Write `data` (UnstructuredMesh, CurvilinearGrid or PointCloud) in the layout above.
+    """Write `data` (UnstructuredMesh, CurvilinearGrid, PointCloud or RectilinearGrid) in the layout above.
 
     Unstructured meshes are written without ``kind`` (the original layout); the other
     kinds with it.
@@ -201,6 +227,10 @@ def save_npz(path, data):
     >>> npz.save_npz(path, demo_curvilinear((3, 5, 2)))
     >>> npz.load_npz(path).dims
     (3, 5, 2)
+    >>> from hybridvr.demo import demo_grid
+    >>> npz.save_npz(path, demo_grid(4))
+    >>> npz.load_npz(path).point_data["density"].shape
+    (4, 4, 4)
     """
     for cls, _, writer in _KINDS.values():
         if isinstance(data, cls):

@@ -222,9 +222,9 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
             inboxes = comm.alltoallv([rank.outgoing(owner_of_tile, comm.size) for rank in ranks])
             for rank, inbox in zip(ranks, inboxes):
                 rank.incoming(inbox)
-        with seconds.stage("stage3"):
-            replies = [rank.stage3(own_tiles[rank.rank]) for rank in ranks]
-            if scene.nearest and piece_sampler.supports_nearest:
+        if scene.nearest and piece_sampler.supports_nearest:
+            with seconds.stage("stage3"):
+                replies = [rank.stage3(own_tiles[rank.rank]) for rank in ranks]
                 # A deferred element can still contain no sample (a sliver with a big box):
                 # its origin learns that from every rank that sampled it, then sends its
                 # candidate to the owner of the candidate's pixel.
@@ -233,8 +233,13 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
                                              for rank, b in zip(ranks, back)])
                 for rank, inbox in zip(ranks, candidates):
                     rank.merge_candidates(inbox)
-        with seconds.stage("composite"):
-            blocks = [rank.composite(own_tiles[rank.rank]) for rank in ranks]
+            with seconds.stage("composite"):
+                blocks = [rank.composite(own_tiles[rank.rank]) for rank in ranks]
+        else:
+            # Stage 3 fused with compositing: depth window by window, rays that are
+            # done are not sampled further (the seconds go to "stage3").
+            with seconds.stage("stage3"):
+                blocks = [rank.stage3_and_composite(own_tiles[rank.rank]) for rank in ranks]
         with seconds.stage("collect"):
             gathered = comm.gather(blocks, root=0)
             rgba = assemble(gathered, height, width, ranks[0].store.tiles_x) if comm.is_root() else None

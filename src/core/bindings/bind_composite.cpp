@@ -11,6 +11,7 @@
 
 #include "common.h"
 #include "composite.h"
+#include "stage3.h"
 
 namespace hybridvr::bindings {
 
@@ -43,13 +44,16 @@ void set_kernel_options(const SampleStore& store, int weight_channel, double fad
   for (size_t c = 0; c < value_offsets.size(); ++c) o.value_offset[c] = value_offsets[c];
 }
 
-nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, const CArray<float, nb::shape<-1, 3>>& color_table,
+nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, const CArray<float, nb::shape<-1, 3>>& color_table,
                           std::pair<double, double> color_domain, const CArray<float, nb::ndim<1>>& opacity_table,
                           std::pair<double, double> opacity_domain, int color_channel, int opacity_channel,
                           double unit_distance, double early_termination,
                           std::optional<CArray<double, nb::ndim<2>>> background_depth,
                           std::optional<CArray<int32_t, nb::ndim<1>>> tiles, int weight_channel, double fade_weight,
-                          const std::vector<double>& value_offsets) {
+                          const std::vector<double>& value_offsets,
+                          std::optional<std::vector<const Stage3Work*>> works) {
+  const SampleStore& store = store_arg;
+  SampleStore* writable = &store_arg;
   const Frame frame = frame_from_dict(frame_dict);
   if (frame.width != store.width() || frame.height != store.height() || frame.samples != store.samples())
     throw std::invalid_argument("composite: frame and sample store sizes differ");
@@ -74,11 +78,27 @@ nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, 
     if (t < 0 || t >= store.num_tiles()) throw std::invalid_argument("composite: tile index out of range");
   std::vector<float> rgba(size_t(frame.width) * frame.height * 4, 0.0f);
   CompositeStats stats;
-  run_cancellable([&] {
-    composite(store, frame, o, tiles ? &tile_list : nullptr, rgba.data(), stats);
-    return 0;
-  });
+  Stage3Stats stage3;
+  if (works) {
+    if (!tiles) {
+      tile_list.resize(store.num_tiles());
+      for (int t = 0; t < store.num_tiles(); ++t) tile_list[t] = t;
+    }
+    run_cancellable([&] {
+      stage3_composite(*works, tile_list, frame, o, *writable, rgba.data(), stage3);
+      return 0;
+    });
+    stats = stage3.composite;
+  } else {
+    run_cancellable([&] {
+      composite(store, frame, o, tiles ? &tile_list : nullptr, rgba.data(), stats);
+      return 0;
+    });
+  }
   nb::dict d;
+  d["samples_written"] = stage3.counts.written;
+  d["kernel_updates"] = stage3.counts.updates;
+  d["overlapping_writes"] = stage3.counts.overlaps;
   d["samples_composited"] = stats.samples_composited;
   d["samples_nan"] = stats.samples_nan;
   d["rays_terminated_early"] = stats.rays_terminated_early;
@@ -88,15 +108,20 @@ nb::tuple composite_store(const SampleStore& store, const nb::dict& frame_dict, 
 }  // namespace
 
 void bind_composite(nb::module_& m) {
+  nb::class_<Stage3Work>(m, "Stage3Work", "Items of one sampler for stage 3 (see composite's `works`).")
+      .def_prop_ro("size", [](const Stage3Work& w) { return int64_t(w.footprints.size()); });
   m.def("composite", &composite_store, nb::arg("store"), nb::arg("frame"), nb::arg("color_table"),
         nb::arg("color_domain"), nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("color_channel"),
         nb::arg("opacity_channel"), nb::arg("unit_distance"), nb::arg("early_termination"),
         nb::arg("background_depth").none() = nb::none(), nb::arg("tiles").none() = nb::none(), nb::kw_only(),
         nb::arg("weight_channel") = -1, nb::arg("fade_weight") = 0.0,
-        nb::arg("value_offsets") = std::vector<double>(),
+        nb::arg("value_offsets") = std::vector<double>(), nb::arg("works").none() = nb::none(),
         "Classifies and composites front to back; returns (rgba (H, W, 4) float32, stats). For a kernel "
         "(additive) store pass weight_channel (its last channel, sum(w)), value_offsets (one per value channel, "
-        "added back after dividing by sum(w)) and fade_weight (kernel_boundary_weight x w(0); 0: no fade).");
+        "added back after dividing by sum(w)) and fade_weight (kernel_boundary_weight x w(0); 0: no fade). With "
+        "`works` (from raster_work, direct_work, kernel_work) this is stage 3 fused with compositing: the works are "
+        "sampled over `tiles` window by window in depth, rays that are done are not sampled further, and each "
+        "window's bricks are freed once composited.");
 }
 
 }  // namespace hybridvr::bindings

@@ -5,8 +5,11 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
+
+#include <nanobind/stl/unique_ptr.h>
 
 #include "common.h"
 #include "kernel.h"
@@ -123,6 +126,13 @@ nb::dict stage3(SampleStore& store, const KernelArrays& points, const nb::dict& 
   return stats_dict(stats);
 }
 
+std::unique_ptr<Stage3Work> work(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
+                                 const std::string& kernel, double epsilon, double min_radius) {
+  const KernelPoints view = points.view();
+  const KernelOptions options = options_from(kernel, epsilon, min_radius, 0);
+  return kernel_stage3_work(view, frame_from_dict(frame_dict), options, checked_items(items, view, "kernel_work"));
+}
+
 nb::ndarray<nb::numpy, int64_t> footprints(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
                                            double min_radius) {
   const KernelPoints view = points.view();
@@ -160,6 +170,9 @@ void bind_kernel(nb::module_& m) {
   m.def("kernel_stage3", &stage3, nb::arg("store"), nb::arg("points"), nb::arg("frame"), nb::arg("items"),
         nb::arg("tiles"), nb::arg("kernel"), nb::arg("epsilon"), nb::arg("min_radius"),
         "Stage 3: adds the kernels of points `items` over the listed tiles only; returns stats.");
+  m.def("kernel_work", &work, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("kernel"),
+        nb::arg("epsilon"), nb::arg("min_radius"), nb::keep_alive<0, 1>(),
+        "Points `items` as stage-3 work for composite(..., works=[...]).");
   m.def("kernel_footprints", &footprints, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("min_radius"),
         "Screen footprints (n, 7) int64 of the points' kernel spheres: x0, x1, y0, y1, d0, d1, lattice points.");
   m.def("kernel_weight_at_zero", &weight_at_zero, nb::arg("kernel"), nb::arg("epsilon"),

@@ -1,8 +1,10 @@
 // The 3D rasterization sampler: stage 1, stage 3, and the single-tet test hook.
 #include <nanobind/stl/pair.h>
+#include <nanobind/stl/unique_ptr.h>
 #include <nanobind/stl/vector.h>
 
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -107,6 +109,11 @@ nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
   return nb::make_tuple(to_numpy(std::move(wrote), {n}), stats_dict(stats));
 }
 
+std::unique_ptr<Stage3Work> work(const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements) {
+  const MeshView view = mesh.view(0);
+  return raster_stage3_work(view, frame_from_dict(frame_dict), checked_elements(elements, view, "raster_work"));
+}
+
 nb::dict nearest(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
                  const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
                  int opacity_channel, int64_t first_global_id) {
@@ -161,6 +168,8 @@ void bind_raster(nb::module_& m) {
   m.def("rasterize_stage3", &stage3, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("tiles"),
         "Stage 3: samples `elements` over the listed tiles only; returns (wrote (n,) uint8 per element, stats).");
+  m.def("raster_work", &work, nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"), nb::keep_alive<0, 1>(),
+        "Elements of `mesh` as stage-3 work for composite(..., works=[...]).");
   m.def("add_nearest_candidates", &nearest, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("opacity_channel"), nb::arg("first_global_id"),
         "Adds nearest-rule candidates for `elements` (elements that contain no sample).");

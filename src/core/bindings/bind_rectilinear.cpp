@@ -1,11 +1,13 @@
 // Direct sampling of rectilinear grids: a grid block's arrays, stage 1 and stage 3.
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/unique_ptr.h>
 #include <nanobind/stl/vector.h>
 
 #include <array>
 #include <optional>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -118,6 +120,12 @@ nb::dict stage3(SampleStore& store, const std::vector<const GridArrays*>& grids,
   return stats_dict(stats);
 }
 
+std::unique_ptr<Stage3Work> work(const std::vector<const GridArrays*>& grids,
+                                 const std::vector<std::optional<std::vector<int64_t>>>& bricks, const nb::dict& frame_dict,
+                                 const CArray<double, nb::shape<4, 3>>& basis) {
+  return direct_stage3_work(selected_bricks(grids, bricks), frame_from_dict(frame_dict), rays_from(basis));
+}
+
 /// Cell ranges (n, 6) int64 [lo_x, hi_x, lo_y, hi_y, lo_z, hi_z) of a grid's bricks.
 nb::ndarray<nb::numpy, int64_t> brick_ranges(const GridArrays& grid) {
   const GridBlock whole = grid.block();
@@ -166,6 +174,8 @@ void bind_rectilinear(nb::module_& m) {
   m.def("direct_stage3", &stage3, nb::arg("store"), nb::arg("grids"), nb::arg("bricks"), nb::arg("frame"),
         nb::arg("basis"), nb::arg("tiles"),
         "Stage 3: samples the listed bricks of each grid (None: all of it) over the listed tiles only.");
+  m.def("direct_work", &work, nb::arg("grids"), nb::arg("bricks"), nb::arg("frame"), nb::arg("basis"),
+        nb::keep_alive<0, 1>(), "The listed bricks of each grid (None: all) as stage-3 work for composite(..., works=[...]).");
   m.def("grid_brick_ranges", &brick_ranges, nb::arg("grid"), "Cell ranges (n, 6) of the grid's bricks.");
   m.def("brick_footprints", &footprints, nb::arg("grid"), nb::arg("frame"), nb::arg("basis"), nb::arg("bricks"),
         "Screen footprints (n, 7) int64 of the listed bricks, as element_footprints.");
