@@ -1,4 +1,5 @@
-"""The hybridvr command: demo, render of the .npz layout, and one-line errors."""
+"""The hybridvr command: demo (every kind), render of the .npz layout (every kind), samplers,
+and one-line errors."""
 
 import json
 import subprocess
@@ -9,8 +10,8 @@ import pytest
 from PIL import Image
 
 from hybridvr import UnstructuredMesh
-from hybridvr.cli import main
-from hybridvr.demo import demo_tets
+from hybridvr.cli import DEMO_KINDS, main
+from hybridvr.demo import demo_curvilinear, demo_grid, demo_points, demo_tets
 from hybridvr.npz import load_npz, save_npz
 
 
@@ -51,6 +52,98 @@ def test_render_npz_round_trip(mesh_file, tmp_path):
     assert rgba.shape == (20, 24, 4) and rgba[..., 3].max() > 0
 
 
+@pytest.mark.parametrize("kind", DEMO_KINDS)
+def test_every_demo_kind_writes_a_visible_png(kind, tmp_path):
+    out = tmp_path / f"{kind}.png"
+    extra = ["--tets", "3000"] if kind == "tets" else []
+    assert main(["demo", "--kind", kind, *extra, "--size", "40x30", "--samples", "24", "--transparent",
+                 "-o", str(out)]) == 0
+    with Image.open(out) as image:
+        assert image.size == (40, 30) and image.mode == "RGBA"
+        rgba = np.asarray(image)
+    assert (rgba[..., 3] > 0).mean() > 0.05 and rgba[..., :3].max() > 50, f"{kind}: the picture is nearly blank"
+
+
+def test_demo_is_deterministic(tmp_path):
+    first, second = tmp_path / "a.npy", tmp_path / "b.npy"
+    for out in (first, second):
+        assert main(["demo", "--kind", "points", "--size", "24x24", "--samples", "16", "-o", str(out)]) == 0
+    assert np.load(first).tobytes() == np.load(second).tobytes()
+
+
+def _saved(kind, folder):
+    """A small data set of each .npz kind, saved."""
+    if kind == "unstructured":
+        d = demo_tets(n=5)
+        data = UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"],
+                                cell_data=d["cell_data"])
+    else:
+        data = {"rectilinear": lambda: demo_grid(12), "curvilinear": lambda: demo_curvilinear((6, 12, 6)),
+                "points": lambda: demo_points(3000)}[kind]()
+    path = folder / f"{kind}.npz"
+    save_npz(path, data)
+    return path
+
+
+@pytest.mark.parametrize("kind, options", [
+    ("unstructured", []), ("unstructured", ["--sampler", "kernel", "--kernel", "wendland"]),
+    ("rectilinear", []), ("rectilinear", ["--sampler", "raster", "--field", "region"]),
+    ("rectilinear", ["--sampler", "kernel"]),
+    ("curvilinear", []), ("curvilinear", ["--sampler", "kernel", "--kernel", "inverse_square"]),
+    ("points", []), ("points", ["--sampler", "kernel", "--kernel", "wendland", "--field", "velocity:magnitude"]),
+])
+def test_render_every_npz_kind(kind, options, tmp_path):
+    out = tmp_path / "r.npy"
+    assert main(["render", str(_saved(kind, tmp_path)), *options, "--size", "24x20", "--samples", "16",
+                 "-o", str(out)]) == 0
+    rgba = np.load(out)
+    assert rgba.shape == (20, 24, 4) and rgba[..., 3].max() > 0
+
+
+@pytest.mark.parametrize("kind", ["rectilinear", "curvilinear", "points"])
+def test_simulate_every_npz_kind_matches_serial(kind, tmp_path, capsys):
+    path, serial, simulated = _saved(kind, tmp_path), tmp_path / "serial.npy", tmp_path / "sim.npy"
+    common = ["--size", "24x20", "--samples", "16"]
+    assert main(["render", str(path), *common, "-o", str(serial)]) == 0
+    # 7 ranks: more than the curvilinear grid's 5 cell layers, so its pieces are unstructured.
+    assert main(["simulate", str(path), "--ranks", "7", *common, "-o", str(simulated)]) == 0
+    assert "7 ranks" in capsys.readouterr().out
+    a, b = np.load(serial), np.load(simulated)
+    if kind == "points":  # the ranks' kernel totals are added in another order: rounding only
+        np.testing.assert_allclose(a, b, atol=1e-4)
+    else:
+        assert a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["render", "{unstructured}", "--sampler", "direct"],
+     "sampler='direct' samples RectilinearGrid data only, not UnstructuredMesh"),
+    (["render", "{curvilinear}", "--sampler", "direct"],
+     "sampler='direct' samples RectilinearGrid data only, not CurvilinearGrid"),
+    (["render", "{points}", "--sampler", "raster"], "sampler='raster' cannot sample a PointCloud"),
+    (["render", "{points}", "--sampler", "direct"], "sampler='direct' samples RectilinearGrid data only"),
+    (["demo", "--kind", "hexes", "--sampler", "direct"], "not UnstructuredMesh"),
+    (["demo", "--kind", "points", "--sampler", "raster"], "cannot sample a PointCloud"),
+    (["demo", "--kind", "grid", "--tets", "1000"], "--tets 1000: applies to --kind tets only, not --kind grid"),
+])
+def test_bad_sampler_or_kind_is_one_line_and_exit_2(argv, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    files = {kind: str(_saved(kind, tmp_path)) for kind in ("unstructured", "curvilinear", "points")
+             if "{" + kind + "}" in argv}
+    argv = [a.format(**files) if a.startswith("{") else a for a in argv] + ["--size", "8x8", "--samples", "4"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hybridvr: error:") and message in err[0], err
+    assert not (tmp_path / "demo.png").exists()
+
+
+@pytest.mark.parametrize("option", [["--sampler", "bogus"], ["--kernel", "gauss"], ["--kind", "voxels"]])
+def test_unknown_choices_are_usage_errors(option, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["demo", *option])
+    assert info.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
 def test_camera_json(mesh_file, tmp_path):
     from hybridvr import Camera
 
@@ -88,6 +181,8 @@ def test_entry_point_help():
     result = subprocess.run([sys.executable, "-m", "hybridvr.cli", "demo", "--help"], capture_output=True,
                             text=True, timeout=60)
     assert result.returncode == 0 and "--samples" in result.stdout
+    for option in ("--kind", "--sampler", "--kernel", "curvilinear", "inverse_square"):
+        assert option in result.stdout
 
 
 def test_simulate_prints_the_rank_table_and_writes_the_serial_image(tmp_path, capsys, mesh_file):

@@ -7,8 +7,9 @@ import pytest
 
 import hybridvr.demo
 from hybridvr.curvilinear import CurvilinearGrid
-from hybridvr.demo import demo_curvilinear, demo_density, demo_hexes, demo_points, demo_tets, tet_volumes
+from hybridvr.demo import demo_curvilinear, demo_density, demo_grid, demo_hexes, demo_points, demo_tets, tet_volumes
 from hybridvr.points import PointCloud
+from hybridvr.rectilinear import RectilinearGrid
 from hybridvr.errors import InvalidMeshError, InvalidParameterError
 
 # The 6 quadrilateral faces of a VTK hexahedron.
@@ -174,6 +175,9 @@ def test_tet_volumes():
     (lambda: demo_curvilinear(8), r"n = 8: must be"),
     (lambda: demo_curvilinear((4, 8.0, 4)), r"n = \(4, 8\.0, 4\): must be"),
     (lambda: demo_points(0), r"n = 0: must be an integer >= 1"),
+    (lambda: demo_grid(1), r"n = 1: must be an integer >= 2"),
+    (lambda: demo_grid(8.0), r"n = 8\.0: must be an integer >= 2"),
+    (lambda: demo_grid(4, seed=-1), r"seed = -1: must be an integer >= 0"),
     (lambda: demo_points(10.0), r"n = 10\.0: must be an integer"),
 ])
 def test_bad_parameters(call, match):
@@ -222,3 +226,25 @@ def test_points():
     np.testing.assert_array_equal(a.point_data["velocity"], b.point_data["velocity"])
     assert not np.array_equal(demo_points(2000, seed=6).positions, a.positions)
     assert demo_points(1).num_points == 1
+
+
+def test_grid():
+    grid = demo_grid()
+    assert isinstance(grid, RectilinearGrid) and grid.dims == (64, 64, 64) and grid.num_cells == 63**3
+    assert grid.bounds == (-1.0, 1.0, -1.0, 1.0, -1.0, 1.0)
+    for axis in grid.axes:  # uniform: the unperturbed nodes of demo_tets
+        np.testing.assert_array_equal(axis, np.linspace(-1.0, 1.0, 64))
+    assert set(grid.point_data) == {"density"} and set(grid.cell_data) == {"region"}
+    density, region = grid.point_data["density"], grid.cell_data["region"]
+    assert density.shape == (64, 64, 64) and density.dtype == np.float64
+    i, j, k = 5, 40, 17  # [i, j, k] is the node at (x_i, y_j, z_k)
+    node = [[grid.axes[0][i], grid.axes[1][j], grid.axes[2][k]]]
+    assert density[i, j, k] == demo_density(node)[0]
+    # The same field as the tets: equal at the nodes demo_tets(jitter=0) shares with the grid.
+    tets = demo_tets(8, jitter=0.0)
+    small = demo_grid(8)
+    np.testing.assert_array_equal(small.point_data["density"].transpose(2, 1, 0).ravel(), tets["point_data"]["density"])
+    assert region.shape == (63, 63, 63) and region.dtype == np.float64
+    np.testing.assert_array_equal(np.unique(region), np.arange(8.0))
+    assert region[0, 0, 0] == 0 and region[-1, 0, 0] == 1 and region[0, -1, 0] == 2 and region[-1, -1, -1] == 7
+    np.testing.assert_array_equal(demo_grid(9, seed=3).point_data["density"], demo_grid(9).point_data["density"])

@@ -115,3 +115,13 @@ def test_cell_samplers_reject_point_clouds(cloud, sampler):
 def test_bad_kernel_parameters(cloud, kw, message):
     with pytest.raises(InvalidParameterError, match=message):
         hybridvr.render(cloud, width=8, height=8, samples=8, **kw)
+
+
+def test_curvilinear_split_into_more_ranks_than_layers():
+    from hybridvr.demo import demo_curvilinear
+
+    grid = demo_curvilinear((3, 9, 5))
+    kw = dict(width=32, height=32, samples=32)
+    one = hybridvr.render(grid, "density", **kw)
+    many = hybridvr.render(grid, "density", comm=SimulatedComm(5), **kw)  # 2 cell layers: unstructured pieces
+    assert np.array_equal(one.rgba, many.rgba)

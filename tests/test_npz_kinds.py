@@ -1,5 +1,5 @@
-"""Tests of the .npz layout's data kinds (hybridvr.npz): round trips of curvilinear grids
-and point clouds, the default kind, and errors naming the file and the key."""
+"""Tests of the .npz layout's data kinds (hybridvr.npz): round trips of curvilinear and
+rectilinear grids and point clouds, the default kind, and errors naming the file and the key."""
 
 import re
 
@@ -8,10 +8,11 @@ import pytest
 
 import hybridvr
 from hybridvr.curvilinear import CurvilinearGrid
-from hybridvr.demo import demo_curvilinear, demo_points, demo_tets
+from hybridvr.demo import demo_curvilinear, demo_grid, demo_points, demo_tets
 from hybridvr.errors import InvalidMeshError, InvalidParameterError, ReadError
 from hybridvr.npz import load_npz, save_npz
 from hybridvr.points import PointCloud
+from hybridvr.rectilinear import RectilinearGrid
 
 
 @pytest.fixture
@@ -87,8 +88,7 @@ def test_unstructured_is_the_default_kind(path):
 
 
 @pytest.mark.parametrize("kind, match", [
-    ("voxels", r"'kind' = 'voxels', expected one of 'unstructured', 'curvilinear', 'points'$"),
-    ("rectilinear", r"'kind' = 'rectilinear', expected one of"),
+    ("voxels", r"'kind' = 'voxels', expected one of 'unstructured', 'curvilinear', 'points', 'rectilinear'$"),
     (np.array(["points"]), r"'kind' has shape \(1,\) dtype <U6, expected a 0-d string$"),
     (np.array(3), r"'kind' has shape \(\) dtype int64, expected a 0-d string$"),
 ])
@@ -102,6 +102,8 @@ def test_bad_kind(path, kind, match):
 @pytest.mark.parametrize("kind, key, arrays", [
     ("curvilinear", "points", {"positions": np.eye(3)}),
     ("points", "positions", {"points": np.eye(3)}),
+    ("rectilinear", "x", {"points": np.eye(3)}),
+    ("rectilinear", "z", {"x": [0.0, 1.0], "y": [0.0, 1.0]}),
     ("unstructured", "points", {"tetra": [[0, 1, 2, 3]]}),
 ])
 def test_missing_array(path, kind, key, arrays):
@@ -135,5 +137,55 @@ def test_malformed_arrays_name_the_file(path):
 
 def test_save_rejects_other_objects(path):
     with pytest.raises(InvalidParameterError, match=r"^data: dict is not a kind the \.npz layout stores "
-                                                     r"\(UnstructuredMesh, CurvilinearGrid, PointCloud\)$"):
+                                                     r"\(UnstructuredMesh, CurvilinearGrid, PointCloud, RectilinearGrid\)$"):
         save_npz(path, demo_tets(3))
+
+
+def test_rectilinear_round_trip(path):
+    grid = demo_grid(6)
+    x = np.array([-1.0, -0.2, 0.0, 0.5, 2.0])  # non-uniform axes round-trip too
+    y, z = np.array([0.0, 1.0, 3.0]), np.array([0.0, 0.25])
+    vector = np.random.default_rng(1).normal(size=(5, 3, 2, 3)).astype(np.float32)
+    cells = np.arange(4 * 2 * 1, dtype=np.float64).reshape(4, 2, 1)
+    for data in (grid, RectilinearGrid(x, y, z, {"v": vector}, {"c": cells})):
+        save_npz(path, data)
+        with np.load(path) as archive:
+            assert str(archive["kind"]) == "rectilinear"
+            assert [archive[a].shape for a in "xyz"] == [(n,) for n in data.dims]
+            for name, values in data.point_data.items():
+                assert archive[f"point_data/{name}"].shape == values.shape
+        back = load_npz(path)
+        assert isinstance(back, RectilinearGrid) and back.dims == data.dims and back.bounds == data.bounds
+        for a, b in zip(back.axes, data.axes):
+            np.testing.assert_array_equal(a, b)
+        for mine, theirs in ((back.point_data, data.point_data), (back.cell_data, data.cell_data)):
+            assert set(mine) == set(theirs)
+            for name in mine:
+                np.testing.assert_array_equal(mine[name], theirs[name])
+                assert mine[name].dtype == theirs[name].dtype
+
+
+def test_rectilinear_zyx_and_flat_fields(path):
+    x, y, z = np.arange(4.0), np.arange(3.0), np.arange(2.0)
+    f = np.arange(24.0).reshape(4, 3, 2)  # [i, j, k]
+    grid = RectilinearGrid(x, y, z, {"f": f.transpose(2, 1, 0).copy()}, order="zyx")
+    save_npz(path, grid)  # written in (x, y, z) order whatever order the grid was made with
+    np.testing.assert_array_equal(load_npz(path).point_data["f"], f)
+    flat = f.transpose(2, 1, 0).ravel()  # x fastest
+    np.savez(path, kind="rectilinear", x=x, y=y, z=z, **{"point_data/f": flat, "cell_data/c": np.arange(6.0)})
+    back = load_npz(path)
+    np.testing.assert_array_equal(back.point_data["f"], f)
+    assert back.cell_data["c"].shape == (3, 2, 1)
+
+
+def test_rectilinear_malformed_arrays_name_the_file(path):
+    where = re.escape(str(path))
+    np.savez(path, kind="rectilinear", x=[0.0, 1.0, 1.0], y=[0.0, 1.0], z=[0.0, 1.0])
+    with pytest.raises(InvalidMeshError, match=rf"^{where}: x\[2\] = 1\.0 <= x\[1\] = 1\.0: coordinates must be "
+                                               r"strictly increasing$") as info:
+        load_npz(path)
+    assert info.value.array == "x" and info.value.index == 2
+    np.savez(path, kind="rectilinear", x=[0.0, 1.0], y=[0.0, 1.0], z=[0.0, 1.0],
+             **{"point_data/f": np.zeros((3, 2, 2))})
+    with pytest.raises(InvalidMeshError, match=rf"^{where}: point_data\['f'\]: shape \(3, 2, 2\), expected \(2, 2, 2\)"):
+        load_npz(path)

@@ -215,7 +215,7 @@ def _demo_transfer_function(kind, colormap):
 
 
 def _data(args):
-    """(data, colour field, opacity field, transfer function, is_demo) of the command's data."""
+    """(data, colour field, opacity field, transfer function, demo kind or None) of the command's data."""
     from .transfer import TransferFunction
 
     if args.command == "demo" or (args.command == "simulate" and args.file is None):
@@ -242,7 +242,11 @@ def _run(args):
         comm = SimulatedComm(args.ranks) if args.ranks >= 1 else None
         if comm is None:
             raise errors.InvalidParameterError(f"--ranks {args.ranks}: expected at least 1")
-        data = mesh
+        # The pieces themselves for a curvilinear grid: with more ranks than cell layers its
+        # split() gives UnstructuredMesh pieces, which render() takes as a list of that kind.
+        from .curvilinear import CurvilinearGrid
+
+        data = mesh.split(args.ranks) if isinstance(mesh, CurvilinearGrid) and args.ranks > 1 else mesh
     else:
         comm = _launcher_comm()
         data = mesh.split(comm.size)[comm.rank] if comm is not None else mesh

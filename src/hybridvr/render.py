@@ -279,12 +279,10 @@ def _local_pieces(data, comm, sampler):
             raise InvalidParameterError(f"sampler={sampler!r} cannot sample a PointCloud (points have no cells); "
                                         "use sampler='kernel' or 'auto'")
         return pieces, KernelPiece
-    if kind is not UnstructuredMesh:  # grids are sampled as hexahedra, through the same code
-        pieces = [p.to_unstructured() for p in pieces]
-    if sampler == "kernel":
-        return pieces, KernelPiece
-        pieces = [p.to_unstructured() for p in pieces]
-    return pieces, MeshPiece
+    # Grids are sampled as hexahedra, through the same code (a split may already have
+    # made unstructured pieces of them).
+    pieces = [p if isinstance(p, UnstructuredMesh) else p.to_unstructured() for p in pieces]
+    return pieces, KernelPiece if sampler == "kernel" else MeshPiece
 
 
 def _finite_range_of(values):
