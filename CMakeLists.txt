@@ -37,7 +37,11 @@ if(HYBRIDVR_SANITIZE)
 endif()
 
 # NOMINSIZE: nanobind's default -Os made numeric kernels 2-5x slower.
-nanobind_add_module(_core NB_STATIC NOMINSIZE
+option(HYBRIDVR_NOSTRIP "Keep symbols in the module (for profiling with perf)" OFF)
+if(HYBRIDVR_NOSTRIP)
+  set(HYBRIDVR_STRIP NOSTRIP)
+endif()
+nanobind_add_module(_core NB_STATIC NOMINSIZE ${HYBRIDVR_STRIP}
   src/core/bindings/module.cpp
   src/core/bindings/bind_raster.cpp
   src/core/bindings/bind_store.cpp

@@ -161,7 +161,7 @@ void TileCompositor::add_slices_impl(int s_begin, int s_end) {
         if (!(corrected > 0.0f)) continue;
         const float weight = (1.0f - alpha_[p]) * corrected;
         float rgb[3];
-        o.color.lookup3(cv, rgb);
+        o.color.lookup3(cv, rgb);  // (looking up colour only for visible samples)
         for (int k = 0; k < 3; ++k) color_[p][k] += weight * rgb[k];
         alpha_[p] += weight;
         if (alpha_[p] >= termination) {
