@@ -21,10 +21,10 @@ pytestmark = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec"
 SCRIPT = Path(__file__).parent / "scripts" / "render_piece.py"
 
 
-def mpirun(ranks, *args, timeout=120):
+def mpirun(ranks, *args, timeout=120, env=None):
     process = subprocess.Popen([MPIEXEC, "-n", str(ranks), sys.executable, str(SCRIPT), *map(str, args)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
-                               env={**os.environ, "OMP_NUM_THREADS": "1"})
+                               env={**os.environ, "OMP_NUM_THREADS": "1", **(env or {})})
     try:
         out, err = process.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -52,6 +52,16 @@ def test_mpi_image_equals_serial(tmp_path, ranks, small_elements, camera):
     stats = json.loads(Path(str(out) + ".json").read_text())
     assert len(stats["ranks"]) == ranks
     assert (stats["samples_sent"] + stats["elements_sent"] > 0) == (ranks > 1)
+
+
+def test_exchange_in_many_small_rounds_gives_the_same_image(tmp_path):
+    # A tiny round size makes every message travel in many pieces, as one over 2 GiB would.
+    out = tmp_path / "image.npy"
+    code, _, err = mpirun(3, out, "drop", -1, "inside", env={"HYBRIDVR_MPI_ROUND_BYTES": "4096"})
+    assert code == 0, err
+    assert np.load(out).tobytes() == serial_image("drop", "inside").tobytes()
+    stats = json.loads(Path(str(out) + ".json").read_text())
+    assert stats["bytes_sent"] > 3 * 4096  # more than one round
 
 
 def test_a_failing_rank_ends_the_job_with_its_message(tmp_path):

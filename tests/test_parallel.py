@@ -126,3 +126,19 @@ def test_stage1_work_is_bounded_by_the_papers_bound(camera):
     assert result.stats["elements_deferred"] > 0 and result.stats["samples_stage3"] > 0
     if camera == "inside":
         assert result.stats["elements_sent"] > 0
+
+
+def test_mpi_message_cutting_round_trips():
+    from hybridvr.parallel.mpi import _cut, _join
+
+    rng = np.random.default_rng(0)
+    message = {"runs": rng.integers(0, 99, (1000, 3)), "values": rng.random(5000).astype(np.float32),
+               "empty": np.zeros((0, 3)), "one": np.arange(1)}
+    pieces = _cut(message, 2048)
+    assert len(pieces) > 5
+    assert all(sum(np.asarray(v).nbytes for v in p.values()) <= 2048 + 24 for p in pieces)
+    joined = _join(pieces)
+    assert set(joined) == set(message)
+    for key, value in message.items():
+        np.testing.assert_array_equal(joined[key], value)
+    assert _cut(None, 2048) == [] and _join([]) is None

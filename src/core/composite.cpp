@@ -39,16 +39,22 @@ std::vector<double> optical_depth_table(const Table1D& opacity) {
 
 namespace {
 
-/// Opacity of a sample over its ray segment, 1 - (1 - a)^exponent, a from the table at v.
-inline double corrected_opacity(const Table1D& opacity, const std::vector<double>& tau, double v, double exponent) {
-  int i;
-  double f;
-  opacity.locate(v, i, f);
+/// corrected_opacity with the table position (i, f) of v already located.
+inline double corrected_opacity_at(const Table1D& opacity, const std::vector<double>& tau, int i, double f, double v,
+                                   double exponent) {
   const int j = opacity.size > 1 ? i + 1 : i;
   const double ta = tau[i], tb = tau[j];
   if (std::isfinite(ta) && std::isfinite(tb)) return -expm1_nonpositive(-exponent * (ta + (tb - ta) * f));
   const double a = opacity.lookup(v);  // next to a fully opaque entry: the exact formula
   return a >= 1.0 ? 1.0 : -std::expm1(exponent * std::log1p(-a));
+}
+
+/// Opacity of a sample over its ray segment, 1 - (1 - a)^exponent, a from the table at v.
+inline double corrected_opacity(const Table1D& opacity, const std::vector<double>& tau, double v, double exponent) {
+  int i;
+  double f;
+  opacity.locate(v, i, f);
+  return corrected_opacity_at(opacity, tau, i, f, v, exponent);
 }
 
 /// corrected_opacity with the table opacity a scaled by `fade` in (0, 1) first (the
@@ -113,6 +119,9 @@ template <bool Kernel>
 void TileCompositor::add_slices_impl(int s_begin, int s_end) {
   const CompositeOptions& o = o_;
   const float termination = float(o.early_termination);
+  // The colour and opacity of one field over one domain: locate each sample once.
+  const bool shared_lookup = !Kernel && o.color_channel == o.opacity_channel && o.color.size == o.opacity.size &&
+                             o.color.lo == o.opacity.lo && o.color.hi == o.opacity.hi;
   s_end = std::min(s_end, frame_.samples);
   for (int s = s_begin; s < s_end && active_ > 0;) {
     const int chunk = s / kChunkDepth, chunk_end = std::min(s_end, (chunk + 1) * kChunkDepth);
@@ -155,13 +164,29 @@ void TileCompositor::add_slices_impl(int s_begin, int s_end) {
         if constexpr (Kernel) {
           corrected = float(fade < 1.0 ? faded_opacity(o.opacity, tau_, ov, exponent_[p], fade)
                                        : corrected_opacity(o.opacity, tau_, ov, exponent_[p]));
+        } else if (shared_lookup) {  // one table position serves opacity and colour
+          int i;
+          double t;
+          o.opacity.locate(ov, i, t);
+          corrected = float(corrected_opacity_at(o.opacity, tau_, i, t, ov, exponent_[p]));
+          if (!(corrected > 0.0f)) continue;
+          const float weight = (1.0f - alpha_[p]) * corrected;
+          float rgb[3];
+          o.color.interpolate3(i, t, rgb);
+          for (int k = 0; k < 3; ++k) color_[p][k] += weight * rgb[k];
+          alpha_[p] += weight;
+          if (alpha_[p] >= termination) {
+            end_ray(p);
+            ++stats.rays_terminated_early;
+          }
+          continue;
         } else {
           corrected = float(corrected_opacity(o.opacity, tau_, ov, exponent_[p]));
         }
         if (!(corrected > 0.0f)) continue;
         const float weight = (1.0f - alpha_[p]) * corrected;
         float rgb[3];
-        o.color.lookup3(cv, rgb);  // (looking up colour only for visible samples)
+        o.color.lookup3(cv, rgb);
         for (int k = 0; k < 3; ++k) color_[p][k] += weight * rgb[k];
         alpha_[p] += weight;
         if (alpha_[p] >= termination) {

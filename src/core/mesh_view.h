@@ -68,6 +68,10 @@ struct Table1D {
     int i;
     double f;
     locate(v, i, f);
+    interpolate3(i, f, out);
+  }
+  /// The 3 components at table position (i, f) from locate().
+  void interpolate3(int i, double f, float out[3]) const {
     const int j = size > 1 ? i + 1 : i;
     for (int k = 0; k < 3; ++k) {
       const float a = entries[i * stride + k], b = entries[j * stride + k];

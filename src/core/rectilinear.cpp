@@ -66,6 +66,20 @@ inline int walk_cell(const double* axis, int cells, double p, int i) {
   return i;
 }
 
+/// The values at the 8 corners of a cell (x fastest), or the cell's value in [0].
+inline void load_corners(const GridBlock& b, const int cell[3], double (&corners)[kMaxChannels][8]) {
+  for (int c = 0; c < b.channels; ++c) {
+    const GridField& field = b.fields[c];
+    const double* v = field.values + cell[0] * field.stride[0] + cell[1] * field.stride[1] + cell[2] * field.stride[2];
+    if (!field.per_node) {
+      corners[c][0] = v[0];
+      continue;
+    }
+    const int64_t sx = field.stride[0], sy = field.stride[1], sz = field.stride[2];
+    for (int n = 0; n < 8; ++n) corners[c][n] = v[(n & 1 ? sx : 0) + (n & 2 ? sy : 0) + (n & 4 ? sz : 0)];
+  }
+}
+
 /// The per-brick kernel: writes the samples the brick owns inside `rect`.
 int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRays& rays, const Footprint& fp,
                      const PixelRect& rect, SampleStore& store, const int* ray_end = nullptr) {
@@ -77,6 +91,7 @@ int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRa
   }
   int64_t written = 0;
   float values[kMaxChannels];
+  double corners[kMaxChannels][8];
   double lo[3], hi[3];
   for (int a = 0; a < 3; ++a) lo[a] = b.axis[a][0], hi[a] = b.axis[a][b.cells[a]];
   for (int h = rect.y0; h <= rect.y1; ++h)
@@ -104,7 +119,7 @@ int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRa
       const double s_hi = std::min(double(d_last), std::ceil(space.depth_of(z1)));
       if (s_lo > s_hi) continue;
       const int tile = store.tile_of(w, h);
-      int cell[3] = {-1, -1, -1};
+      int cell[3] = {-1, -1, -1}, loaded[3] = {-1, -1, -1};
       for (int s = int(s_lo), s_last = int(s_hi); s <= s_last;) {
         const int chunk = s / kChunkDepth;
         const int chunk_end = std::min(s_last, chunk * kChunkDepth + kChunkDepth - 1);
@@ -123,17 +138,19 @@ int64_t sample_brick(const GridBlock& b, const ColumnSpace& space, const WorldRa
                                   : walk_cell(axis, b.cells[a], p[a], cell[a]);
             f[a] = std::clamp((p[a] - axis[cell[a]]) * inv_length[a][cell[a]], 0.0, 1.0);
           }
+          // Consecutive samples of a ray mostly stay in one cell: its corners are loaded once.
+          if (cell[0] != loaded[0] || cell[1] != loaded[1] || cell[2] != loaded[2]) {
+            load_corners(b, cell, corners);
+            loaded[0] = cell[0], loaded[1] = cell[1], loaded[2] = cell[2];
+          }
           for (int c = 0; c < b.channels; ++c) {
-            const GridField& field = b.fields[c];
-            const double* v = field.values + cell[0] * field.stride[0] + cell[1] * field.stride[1] +
-                              cell[2] * field.stride[2];
+            const double* v = corners[c];
             double value = v[0];
-            if (field.per_node) {
-              const int64_t sx = field.stride[0], sy = field.stride[1], sz = field.stride[2];
-              const double c00 = v[0] + f[0] * (v[sx] - v[0]);
-              const double c10 = v[sy] + f[0] * (v[sy + sx] - v[sy]);
-              const double c01 = v[sz] + f[0] * (v[sz + sx] - v[sz]);
-              const double c11 = v[sz + sy] + f[0] * (v[sz + sy + sx] - v[sz + sy]);
+            if (b.fields[c].per_node) {
+              const double c00 = v[0] + f[0] * (v[1] - v[0]);
+              const double c10 = v[2] + f[0] * (v[3] - v[2]);
+              const double c01 = v[4] + f[0] * (v[5] - v[4]);
+              const double c11 = v[6] + f[0] * (v[7] - v[6]);
               const double c0 = c00 + f[1] * (c10 - c00), c1 = c01 + f[1] * (c11 - c01);
               value = c0 + f[2] * (c1 - c0);
             }

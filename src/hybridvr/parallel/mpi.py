@@ -7,6 +7,8 @@ mpi4py against a cluster's MPI: ``MPICC=mpicc pip install --no-binary mpi4py mpi
 from __future__ import annotations
 
 import contextlib
+import math
+import os
 import sys
 
 import numpy as np
@@ -16,13 +18,19 @@ from .comm import Comm
 
 _OPS = {"sum": "SUM", "min": "MIN", "max": "MAX", "or": "LOR"}
 
+#: Most bytes one rank receives in one round of the exchange. MPI counts and
+#: displacements are C ints, so a rank must never receive 2 GiB or more at once; larger
+#: exchanges travel in several rounds (HYBRIDVR_MPI_ROUND_BYTES overrides it, for tests).
+ROUND_BYTES = int(os.environ.get("HYBRIDVR_MPI_ROUND_BYTES", 1 << 30))
+
 
 class MPIComm(Comm):
     """Wraps an mpi4py communicator (default ``MPI.COMM_WORLD``).
 
     Arrays and numbers are reduced with buffer-based ``Allreduce`` (no per-rank copies);
     messages of the exchange (dicts of numpy arrays) travel through mpi4py's pickle-based
-    ``alltoall``, which uses protocol-5 out-of-band buffers for large arrays.
+    ``alltoall``, which uses protocol-5 out-of-band buffers for large arrays, split into
+    rounds so that no rank receives :data:`ROUND_BYTES` or more at once.
     """
 
     def __init__(self, comm=None):
@@ -52,7 +60,19 @@ class MPIComm(Comm):
         return self.comm.allgather(values[0])
 
     def alltoallv(self, sends):
-        return [self.comm.alltoall(list(sends[0]))]
+        # Each message is cut into pieces of at most ROUND_BYTES / size bytes (rows of its
+        # arrays); round k carries piece k of every message, so each rank receives less
+        # than ROUND_BYTES per round whatever the others send.
+        limit = max(1 << 10, ROUND_BYTES // self.size)
+        pieces = [_cut(message, limit) for message in sends[0]]
+        rounds = self.comm.allreduce(max((len(p) for p in pieces), default=0), op=self._MPI.MAX)
+        received = [[] for _ in range(self.size)]
+        for k in range(rounds):
+            arrived = self.comm.alltoall([p[k] if k < len(p) else None for p in pieces])
+            for source, piece in enumerate(arrived):
+                if piece is not None:
+                    received[source].append(piece)
+        return [[_join(parts) for parts in received]]
 
     def gather(self, values, root=0):
         return self.comm.gather(values[0], root=root)
@@ -77,6 +97,32 @@ class MPIComm(Comm):
 
     def __repr__(self):
         return f"MPIComm(rank {self.rank} of {self.size})"
+
+
+def _cut(message, limit):
+    """A message (dict of arrays, or None) as a list of pieces of about `limit` bytes
+    at most, each a dict of row ranges of its arrays; [] for None."""
+    if message is None:
+        return []
+    arrays = {key: np.asarray(value) for key, value in message.items()}
+    share = max(1, limit // max(1, len(arrays)))
+    chunks = {}
+    for key, array in arrays.items():
+        row_bytes = max(1, array.nbytes // max(1, len(array))) if array.ndim else array.nbytes
+        rows = max(1, share // row_bytes)
+        count = max(1, math.ceil(len(array) / rows)) if array.ndim else 1
+        chunks[key] = [array] if count == 1 else [array[i * rows:(i + 1) * rows] for i in range(count)]
+    return [{key: parts[k] for key, parts in chunks.items() if k < len(parts)}
+            for k in range(max(len(parts) for parts in chunks.values()))] if chunks else [{}]
+
+
+def _join(parts):
+    """The message _cut made `parts` of (None when nothing came)."""
+    if not parts:
+        return None
+    if len(parts) == 1:
+        return parts[0]
+    return {key: np.concatenate([p[key] for p in parts if key in p]) for key in parts[0]}
 
 
 def _abort_on_uncaught_exceptions(MPI):
