@@ -213,3 +213,39 @@ def test_render_under_mpiexec(tmp_path, mesh_file):
     assert result.returncode == 0, result.stderr
     assert "3 ranks" in result.stdout
     assert np.load(serial).tobytes() == np.load(parallel).tobytes()
+
+
+def test_no_clobber_refuses_before_rendering_and_keeps_the_file(tmp_path, capsys):
+    out = tmp_path / "keep.png"
+    out.write_bytes(b"precious")
+    argv = ["demo", "--tets", "3000", "--size", "16x16", "--samples", "8", "-o", str(out)]
+    assert main([*argv, "--no-clobber"]) == 2
+    err = capsys.readouterr().err
+    assert "file exists (refusing to overwrite)" in err and len(err.strip().splitlines()) == 1
+    assert out.read_bytes() == b"precious"
+    assert main(argv) == 0 and out.read_bytes() != b"precious"  # without it, replaced
+
+
+def test_max_memory_option(tmp_path, capsys):
+    out = tmp_path / "m.png"
+    assert main(["demo", "--tets", "3000", "--size", "24x24", "--samples", "16", "--max-memory", "1MB",
+                 "-o", str(out), "--stats"]) == 0
+    assert '"stage1_threshold"' in capsys.readouterr().out
+    assert main(["demo", "--size", "8x8", "--samples", "8", "--max-memory", "lots", "-o", str(out)]) == 2
+    assert "max_memory = 'lots'" in capsys.readouterr().err
+
+
+def test_save_without_overwrite_never_replaces(tmp_path):
+    from hybridvr.errors import OutputError
+    from hybridvr.demo import demo_tets
+    import hybridvr
+
+    d = demo_tets(n=3)
+    mesh = hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+    result = hybridvr.render(mesh, width=8, height=8, samples=8)
+    path = tmp_path / "a.npy"
+    result.save(path, overwrite=False)
+    before = path.read_bytes()
+    with pytest.raises(OutputError, match="file exists"):
+        result.save(path, overwrite=False)
+    assert path.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["a.npy"]  # no temp left

@@ -7,7 +7,8 @@ import pytest
 
 MODULES = ["hybridvr.camera", "hybridvr.mesh", "hybridvr.render", "hybridvr.transfer", "hybridvr.npz",
            "hybridvr.points", "hybridvr.curvilinear", "hybridvr.rectilinear", "hybridvr._kernel",
-           "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition"]
+           "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition",
+           "hybridvr._scheme"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -709,3 +709,25 @@ def test_from_vtk_renders_like_the_constructor():
     b = hybridvr.render(UnstructuredMesh.from_vtk(d["points"], cells.ravel(), np.arange(len(cells) + 1) * 8,
                                                   np.full(len(cells), 12), point_data=d["point_data"]), **kw)
     assert a.rgba.tobytes() == b.rgba.tobytes()
+
+
+def test_memory_guard_defers_more_and_keeps_the_image():
+    d = demo_tets(target_tets=20_000, seed=3)
+    mesh = hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+    kw = dict(width=96, height=96, samples=200)
+    free = hybridvr.render(mesh, "density", max_memory="20GB", **kw)
+    tight = hybridvr.render(mesh, "density", max_memory="2MB", **kw)
+    assert free.stats["elements_sampled"] > 1000  # small elements go to stage 1 when memory allows
+    assert tight.stats["ranks"][0]["stage1_threshold"] < free.stats["ranks"][0]["stage1_threshold"] == 100
+    assert tight.stats["elements_deferred"] > free.stats["elements_deferred"]
+    assert tight.stats["sample_store_peak_bytes"] < free.stats["sample_store_peak_bytes"]
+    assert np.array_equal(tight.rgba, free.rgba)
+    assert tight.stats["passes"] == -(-200 // hybridvr._core.STAGE3_WINDOW)
+
+
+@pytest.mark.parametrize("value", ["lots", -5, 0, "3XB", 1.5, True])
+def test_bad_max_memory(value):
+    with pytest.raises(InvalidParameterError, match=r"max_memory = .*, expected a positive number of bytes"):
+        d = demo_tets(n=3)
+        mesh = UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+        hybridvr.render(mesh, width=8, height=8, samples=8, max_memory=value)

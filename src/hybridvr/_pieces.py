@@ -3,7 +3,9 @@
 Every sampler turns its piece into work items (elements for rasterization, bricks of
 cells for the direct path, kernel points for the kernel sampler) and offers:
 
-- ``stage1(store, stats)``: samples the small items, keeps the large ones in ``deferred``;
+- ``stage1(store, stats, threshold)``: samples the items whose footprint holds at most
+  `threshold` lattice points, keeps the others in ``deferred``;
+- ``all_footprints()``: screen boxes (n, 7) of every item (for the memory guard);
 - ``footprints()``: screen boxes (n, 7) of the deferred items (for the image partition);
 - ``packet(which)``: deferred items ``which`` as a self-contained message;
 - ``unpack(message)``: the received items of a message (or None);
@@ -50,10 +52,13 @@ class MeshPiece:
         self.mesh = _mesh_arrays(self.camera_points, piece.points, piece.connectivity, piece.offsets,
                                  piece.cell_types, self.fields)
 
-    def stage1(self, store, stats):
+    def all_footprints(self):
+        return _core.element_footprints(self.mesh, self.scene.core_frame, np.arange(self.piece.num_cells))
+
+    def stage1(self, store, stats, threshold):
         s = self.scene
         self.deferred, core_stats = _core.rasterize_stage1(
-            store, self.mesh, s.core_frame, s.large_element_samples, s.nearest, s.tables.opacity_table,
+            store, self.mesh, s.core_frame, threshold, s.nearest, s.tables.opacity_table,
             s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
         _count(stats, core_stats, "stage1")
 
@@ -126,10 +131,13 @@ class GridPiece:
         self.grid = _core.GridArrays(*self.axes, [v for v, _ in self.fields], [p for _, p in self.fields], self.closed)
         self.cells = [len(a) - 1 for a in self.axes]
 
-    def stage1(self, store, stats):
+    def all_footprints(self):
+        bricks = np.arange(len(_core.grid_brick_ranges(self.grid)))
+        return _core.brick_footprints(self.grid, self.scene.core_frame, self.scene.world_basis, bricks)
+
+    def stage1(self, store, stats, threshold):
         s = self.scene
-        self.deferred, core_stats = _core.direct_stage1(store, self.grid, s.core_frame, s.world_basis,
-                                                        s.large_element_samples)
+        self.deferred, core_stats = _core.direct_stage1(store, self.grid, s.core_frame, s.world_basis, threshold)
         _count(stats, core_stats, "stage1")
 
     def footprints(self):
@@ -210,11 +218,15 @@ class KernelPiece:
         k = self.scene.kernel
         return k["kernel"], k["epsilon"], k["min_radius"]
 
-    def stage1(self, store, stats):
+    def all_footprints(self):
+        return _core.kernel_footprints(self.points, self.scene.core_frame, np.arange(len(self.radii)),
+                                       self.scene.kernel["min_radius"])
+
+    def stage1(self, store, stats, threshold):
         s = self.scene
         kernel, epsilon, min_radius = self._options()
         self.deferred, core_stats = _core.kernel_stage1(store, self.points, s.core_frame, kernel, epsilon, min_radius,
-                                                        s.large_element_samples)
+                                                        threshold)
         _count(stats, core_stats, "stage1")
         stats["kernel_updates"] += core_stats["kernel_updates"]
 

@@ -55,8 +55,15 @@ class RankFrame:
         self.stats = Counter()
 
     # --- stage 1 ---------------------------------------------------------------------
-    def stage1(self):
-        self.sampler.stage1(self.store, self.stats)
+    def stage1(self, store_budget=None):
+        """Stage 1 with the paper's threshold, lowered (more items deferred to the
+        memory-bounded stage 3) when stage 1's samples would not fit `store_budget`."""
+        threshold = self.scene.large_element_samples
+        if store_budget is not None:
+            threshold = stage1_threshold(self.sampler.all_footprints()[:, 6], threshold, store_budget,
+                                         self.store.channels)
+        self.stage1_threshold = threshold
+        self.sampler.stage1(self.store, self.stats, threshold)
 
     @property
     def deferred(self):
@@ -188,6 +195,31 @@ class RankFrame:
         self.stats["samples_composited"] += stats["samples_composited"]
         self.stats["sample_store_peak_bytes"] = self.store.peak_bytes
         return own_tiles, tile_blocks(rgba, own_tiles, self.store.tiles_x)
+
+
+#: Sample-store bytes per stored sample and channel, counting bricks about half full.
+STORE_BYTES_PER_SAMPLE = 8
+
+
+def stage1_threshold(lattice_points, threshold, budget, channels):
+    """The largest deferral threshold <= `threshold` whose stage-1 items (those with at
+    most that many lattice points) fit `budget` bytes of sample store, estimated from
+    their lattice points (an upper bound of the samples they write).
+
+    Examples
+    --------
+    >>> stage1_threshold(np.array([10, 20, 30, 500]), 100, 10**9, 1)
+    100
+    >>> stage1_threshold(np.array([10, 20, 30, 500]), 100, 8 * 35, 1)
+    29
+    """
+    small = np.sort(lattice_points[(lattice_points > 0) & (lattice_points <= threshold)])
+    cost = np.cumsum(small, dtype=np.float64) * STORE_BYTES_PER_SAMPLE * channels
+    if not len(small) or cost[-1] <= budget:
+        return int(threshold)
+    fitting = int(np.searchsorted(cost, budget, side="right"))
+    # Items with equal counts go together: stop below the first count that does not fit.
+    return int(small[fitting] - 1) if fitting < len(small) else int(threshold)
 
 
 def footprint_tiles(footprints, tiles_x, size=_core.TILE_SIZE):

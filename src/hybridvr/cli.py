@@ -58,6 +58,9 @@ def _add_view_options(p):
     p.add_argument("--background", type=_rgb, default=(0.0, 0.0, 0.0), metavar="R,G,B",
                    help="background colour, components in [0, 1] (default 0,0,0)")
     p.add_argument("--transparent", action="store_true", help="write an RGBA PNG without background")
+    p.add_argument("--no-clobber", action="store_true", help="refuse to overwrite an existing output file")
+    p.add_argument("--max-memory", default=None, metavar="BYTES",
+                   help="memory budget per rank, e.g. 4GB (default: 80%% of the available memory / ranks per node)")
     p.add_argument("--stats", action="store_true", help="print the work counters as JSON")
 
 
@@ -252,17 +255,18 @@ def _run(args):
         data = mesh.split(comm.size)[comm.rank] if comm is not None else mesh
     is_root = comm is None or comm.is_root()
     output = args.output or "render.png"
-    check_output_path(output)
+    check_output_path(output, overwrite=not args.no_clobber)
     width, height = args.size
     with _progress(f"rendering {width}x{height}x{args.samples}" if is_root else None) as progress:
         result = render(data, field, opacity_field=opacity_field, camera=camera,
                         transfer_function=tf, width=width, height=height, samples=args.samples,
                         small_elements=args.small_elements, large_element_samples=args.large_element_samples,
                         sampler=args.sampler, kernel=args.kernel,
-                        background=args.background, threads=args.threads, progress=progress, comm=comm)
+                        background=args.background, threads=args.threads, progress=progress, comm=comm,
+                        max_memory=args.max_memory)
     if not is_root:
         return
-    result.save(output, transparent=args.transparent)
+    result.save(output, transparent=args.transparent, overwrite=not args.no_clobber)
     if args.command == "simulate" or (args.stats and len(result.stats["ranks"]) > 1):
         print_rank_table(result.stats)
     if args.stats:

@@ -12,7 +12,7 @@ import numpy as np
 from . import _core, _validate
 from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
-from ._scheme import RankFrame, Scene, assemble
+from ._scheme import STORE_BYTES_PER_SAMPLE, RankFrame, Scene, assemble
 from .camera import MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError
 from .parallel import as_comm, partition
@@ -87,7 +87,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
            background_depth=None, large_element_samples=100, small_elements="drop", early_termination=0.995,
            threads=None, progress=None, comm=None, kernel="paper", kernel_epsilon=0.1, kernel_min_radius=None,
-           kernel_boundary_weight=0.5):
+           kernel_boundary_weight=0.5, max_memory=None):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
     Parameters
@@ -149,6 +149,13 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     kernel_boundary_weight : float
         A kernel sample's opacity is scaled by min(1, sum(w) / (this x w(0))), which
         fades the cloud's edge instead of ending it at a hard sphere (0 disables).
+    max_memory : int or str, optional
+        Memory budget per rank in bytes (or "4GB", "512MB"). Default: 80% of the
+        available memory divided by the ranks on the node. Stage 3 samples and
+        composites depth window by window and frees each window, so its store stays
+        small; when stage 1's samples (an estimate from the items' footprints) would
+        not fit half the budget, more items are deferred to stage 3 instead
+        (``stats["ranks"][r]["stage1_threshold"]``).
     comm : hybridvr.parallel.Comm, optional
         Ranks to render with (default :class:`~hybridvr.parallel.SerialComm`). With
         ``SimulatedComm(P)`` the data set is split into P pieces (``data.split(P)``) or
@@ -184,6 +191,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     if not isinstance(tf, TransferFunction):
         raise InvalidParameterError(f"transfer_function: {type(tf).__name__}, expected a hybridvr.TransferFunction")
     kernel_options = _check_kernel(kernel, kernel_epsilon, kernel_min_radius, kernel_boundary_weight)
+    max_memory = parse_bytes(max_memory, "max_memory") if max_memory is not None else None
     background, background_image, background_depth = _check_background(
         background, background_image, background_depth, width, height)
 
@@ -194,12 +202,12 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
                        opacity_field=opacity_field, background=background, background_image=background_image,
                        background_depth=background_depth, large_element_samples=large_element_samples,
                        small_elements=small_elements, early_termination=early_termination, threads=threads,
-                       progress=progress, kernel_options=kernel_options)
+                       progress=progress, kernel_options=kernel_options, max_memory=max_memory)
 
 
 def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, opacity_field, background, background_image,
             background_depth, large_element_samples, small_elements, early_termination, threads, progress,
-            kernel_options):
+            kernel_options, max_memory):
     pieces, piece_sampler = _local_pieces(data, comm, sampler)
     seconds = _Stopwatch(progress)
     with seconds.stage("scene"):
@@ -213,8 +221,9 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
 
     with _threads(threads):
         with seconds.stage("stage1"):
+            budget = _stage1_budget(max_memory, len(ranks), width, height, samples, ranks[0].store.channels)
             for rank in ranks:
-                rank.stage1()
+                rank.stage1(budget)
         with seconds.stage("partition"):
             owner_of_tile = _image_partition(comm, ranks)
             own_tiles = {rank.rank: np.flatnonzero(owner_of_tile == rank.rank).astype(np.int32) for rank in ranks}
@@ -244,7 +253,10 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
             gathered = comm.gather(blocks, root=0)
             rgba = assemble(gathered, height, width, ranks[0].store.tiles_x) if comm.is_root() else None
 
-    stats = _collect_stats(comm, ranks, seconds)
+    # Stage 3 fused with compositing goes through the store in depth windows (passes).
+    fused = not (scene.nearest and piece_sampler.supports_nearest)
+    passes = -(-samples // _core.STAGE3_WINDOW) if fused else 1
+    stats = _collect_stats(comm, ranks, seconds, passes)
     if rgba is None:
         return None
     return RenderResult(rgba, stats, background=background, background_image=background_image,
@@ -333,6 +345,72 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     return scene, first_ids, camera
 
 
+_UNITS = {"": 1, "B": 1, "KB": 10**3, "MB": 10**6, "GB": 10**9, "TB": 10**12,
+          "KIB": 2**10, "MIB": 2**20, "GIB": 2**30, "TIB": 2**40}
+
+
+def parse_bytes(value, name):
+    """Bytes from an int or a string like "4GB", "512 MiB" (InvalidParameterError else).
+
+    Examples
+    --------
+    >>> parse_bytes("1.5GB", "max_memory"), parse_bytes(4096, "max_memory")
+    (1500000000, 4096)
+    """
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        number, unit = int(value), ""
+    elif isinstance(value, str):
+        text = value.strip().upper().replace(" ", "")
+        digits = text.rstrip("KMGTIB")
+        number, unit = digits, text[len(digits):]
+        try:
+            number = float(number)
+        except ValueError:
+            number = None
+    else:
+        number, unit = None, ""
+    if number is None or unit not in _UNITS or not np.isfinite(number) or number <= 0:
+        raise InvalidParameterError(f"{name} = {value!r}, expected a positive number of bytes such as 4GB or 512MB")
+    return int(number * _UNITS[unit])
+
+
+def available_memory():
+    """Bytes of memory available to new allocations (MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
+
+
+def _ranks_on_node(local_ranks):
+    """Ranks sharing this node's memory: the MPI launcher's local size, or the ranks
+    this process plays."""
+    import os
+
+    for key in ("MPI_LOCALNRANKS", "OMPI_COMM_WORLD_LOCAL_SIZE", "SLURM_NTASKS_PER_NODE"):
+        value = os.environ.get(key, "")
+        if value.isdigit() and int(value) > 0:
+            return int(value)
+    return local_ranks
+
+
+def _stage1_budget(max_memory, local_ranks, width, height, samples, channels):
+    """Sample-store bytes stage 1 may use per rank (half the rank's budget), or None
+    when even a dense store of the whole frame would fit (no need to look closer)."""
+    if max_memory is None:
+        available = available_memory()
+        if available is None:
+            return None
+        max_memory = int(0.8 * available / _ranks_on_node(local_ranks))
+    budget = max_memory // 2
+    dense = width * height * samples * channels * STORE_BYTES_PER_SAMPLE
+    return None if dense <= budget else budget
+
+
 def _check_kernel(kernel, epsilon, min_radius, boundary_weight):
     """The kernel sampler's settings, checked, as the core takes them."""
     _validate.choice(kernel, "kernel", WEIGHTS)
@@ -400,11 +478,12 @@ SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate"
           "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates")
 
 
-def _collect_stats(comm, ranks, seconds):
+def _collect_stats(comm, ranks, seconds, passes):
     per_rank = comm.allgather([{**{key: int(rank.stats[key]) for key in SUMMED},
-                                "samples_kept": int(rank.samples_kept)} for rank in ranks])
+                                "samples_kept": int(rank.samples_kept),
+                                "stage1_threshold": int(rank.stage1_threshold)} for rank in ranks])
     stats = {key: sum(r[key] for r in per_rank) for key in SUMMED}
-    stats.update(passes=1, ranks=per_rank)
+    stats.update(passes=passes, ranks=per_rank)
     stats["seconds"] = {name: seconds.get(name, 0.0)
                         for name in ("scene", "stage1", "partition", "exchange", "stage3", "composite", "collect")}
 

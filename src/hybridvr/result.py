@@ -40,17 +40,26 @@ def _default_file_mode():
     return 0o666 & ~umask
 
 
-def write_atomically(path, data: bytes):
+def write_atomically(path, data: bytes, *, overwrite=True):
     """Write `data` to `path` through a temporary file and a rename, so a crash never
-    leaves a half-written file and an existing file is replaced only on success."""
-    path = check_output_path(path)
+    leaves a half-written file and an existing file is replaced only on success. With
+    ``overwrite=False`` an existing file is never touched (OutputError), also when it
+    appears while writing: the file is linked into place, which fails if it exists."""
+    path = check_output_path(path, overwrite=overwrite)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         # mkstemp makes the file private (0600); give it the mode a plain open() would.
         os.chmod(tmp, _default_file_mode())
-        os.replace(tmp, path)
+        if overwrite:
+            os.replace(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)
+            except FileExistsError:
+                raise OutputError(f"{path}: file exists (refusing to overwrite)") from None
+            os.unlink(tmp)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -103,16 +112,17 @@ class RenderResult:
         Image.fromarray(array, mode="RGBA" if transparent else "RGB").save(buffer, format="PNG")
         return buffer.getvalue()
 
-    def save(self, path, *, transparent=False):
+    def save(self, path, *, transparent=False, overwrite=True):
         """Write a PNG (RGB, or RGBA with ``transparent=True``) or, for a ``.npy`` path,
-        the float32 rgba array; atomically (temporary file + rename)."""
+        the float32 rgba array; atomically (temporary file + rename). With
+        ``overwrite=False`` an existing file is an OutputError and stays as it was."""
         path = Path(path)
         if path.suffix.lower() == ".npy":
             buffer = io.BytesIO()
             np.save(buffer, self.rgba)
-            write_atomically(path, buffer.getvalue())
+            write_atomically(path, buffer.getvalue(), overwrite=overwrite)
         else:
-            write_atomically(path, self.png_bytes(transparent=transparent))
+            write_atomically(path, self.png_bytes(transparent=transparent), overwrite=overwrite)
         return path
 
     def _repr_png_(self):

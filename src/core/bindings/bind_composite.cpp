@@ -108,6 +108,7 @@ nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, co
 }  // namespace
 
 void bind_composite(nb::module_& m) {
+  m.attr("STAGE3_WINDOW") = kStage3Window;
   nb::class_<Stage3Work>(m, "Stage3Work", "Items of one sampler for stage 3 (see composite's `works`).")
       .def_prop_ro("size", [](const Stage3Work& w) { return int64_t(w.footprints.size()); });
   m.def("composite", &composite_store, nb::arg("store"), nb::arg("frame"), nb::arg("color_table"),
