@@ -8,7 +8,8 @@ import pytest
 MODULES = ["hybridvr.camera", "hybridvr.mesh", "hybridvr.render", "hybridvr.transfer", "hybridvr.npz",
            "hybridvr.points", "hybridvr.curvilinear", "hybridvr.rectilinear", "hybridvr._kernel",
            "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition",
-           "hybridvr._scheme"]
+           "hybridvr._scheme", "hybridvr.io", "hybridvr.io.meshes", "hybridvr.io.arrays", "hybridvr.io.hdf5",
+           "hybridvr.io.lammps", "hybridvr.io.text"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -11,6 +11,7 @@ The flat public API::
 from . import errors
 from .camera import Camera, ViewFrame
 from .curvilinear import CurvilinearGrid
+from .io import load
 from .mesh import UnstructuredMesh
 from .points import PointCloud
 from .rectilinear import RectilinearGrid
@@ -20,5 +21,5 @@ from .transfer import TransferFunction
 
 __version__ = "0.1.0"
 
-__all__ = ["Camera", "CurvilinearGrid", "PointCloud", "RectilinearGrid", "RenderResult", "TransferFunction",
+__all__ = ["Camera", "CurvilinearGrid", "PointCloud", "load", "RectilinearGrid", "RenderResult", "TransferFunction",
            "UnstructuredMesh", "ViewFrame", "errors", "render"]

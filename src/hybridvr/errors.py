@@ -56,5 +56,13 @@ class ReadError(HybridVRError, ValueError):
     """A file cannot be read or its content does not match its format."""
 
 
+class MissingDependencyError(HybridVRError, ImportError):
+    """An optional package that reading a format needs is not installed.
+
+    The message names the package and the extra that installs it, e.g.
+    ``pip install "hybridvr[io]"``.
+    """
+
+
 class OutputError(HybridVRError, OSError):
     """An output file cannot be written (missing folder, no permission, refusal to overwrite)."""
