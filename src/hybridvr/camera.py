@@ -439,6 +439,9 @@ class Camera:
             parallel_scale=self.parallel_scale, width=width, height=height, samples=samples)
 
 
+_TRANSFORM_CHUNK = 1 << 16  # points per chunk of world_to_camera
+
+
 @dataclass(frozen=True, eq=False)
 class ViewFrame:
     """Maps between world, camera and screen coordinates for one render.
@@ -503,11 +506,19 @@ class ViewFrame:
         # products and sums, not a matrix product: BLAS kernels may round differently
         # for different array sizes, and a node shared by two pieces must land on the
         # same bits in both (DESIGN "Determinism").
-        d = np.asarray(points, dtype=np.float64) - self.position
+        points = np.asarray(points, dtype=np.float64)
         rotation = self._rotation()
-        out = np.empty(d.shape, dtype=np.float64)
-        for k in range(3):
-            out[..., k] = d[..., 0] * rotation[k, 0] + d[..., 1] * rotation[k, 1] + d[..., 2] * rotation[k, 2]
+        out = np.empty(points.shape, dtype=np.float64)
+        flat_in, flat_out = points.reshape(-1, 3), out.reshape(-1, 3)
+        # In chunks of contiguous columns: the temporaries stay small and in cache.
+        for start in range(0, len(flat_in), _TRANSFORM_CHUNK):
+            chunk = flat_in[start:start + _TRANSFORM_CHUNK]
+            d = [chunk[:, j] - self.position[j] for j in range(3)]
+            for k in range(3):
+                column = d[0] * rotation[k, 0]
+                column += d[1] * rotation[k, 1]
+                column += d[2] * rotation[k, 2]
+                flat_out[start:start + _TRANSFORM_CHUNK, k] = column
         return out
 
     def camera_to_world(self, points):

@@ -139,14 +139,9 @@ nb::ndarray<nb::numpy, int64_t> footprints(const KernelArrays& points, const nb:
   const Frame frame = frame_from_dict(frame_dict);
   check_min_radius(min_radius);
   const std::vector<int64_t> list = checked_items(items, view, "kernel_footprints");
-  std::vector<int64_t> out(list.size() * 7);
-  for (size_t k = 0; k < list.size(); ++k) {
-    const Footprint fp = kernel_footprint(view, list[k], frame, min_radius, std::numeric_limits<int64_t>::max());
-    int64_t* row = out.data() + 7 * k;
-    row[0] = fp.x0, row[1] = fp.x1, row[2] = fp.y0, row[3] = fp.y1, row[4] = fp.d0, row[5] = fp.d1;
-    row[6] = fp.lattice_points;
-  }
-  return to_numpy(std::move(out), {list.size(), 7});
+  return footprint_rows(list.size(), [&](int64_t k) {
+    return kernel_footprint(view, list[k], frame, min_radius, std::numeric_limits<int64_t>::max());
+  });
 }
 
 double weight_at_zero(const std::string& kernel, double epsilon) {

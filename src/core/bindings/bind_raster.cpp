@@ -139,14 +139,9 @@ nb::ndarray<nb::numpy, int64_t> footprints(const MeshArrays& mesh, const nb::dic
   const MeshView view = mesh.view(0);
   const Frame frame = frame_from_dict(frame_dict);
   const std::vector<int64_t> list = checked_elements(elements, view, "element_footprints");
-  std::vector<int64_t> out(list.size() * 7);
-  for (size_t i = 0; i < list.size(); ++i) {
-    const Footprint fp = element_footprint(view, frame, list[i], std::numeric_limits<int64_t>::max());
-    int64_t* row = out.data() + 7 * i;
-    row[0] = fp.x0, row[1] = fp.x1, row[2] = fp.y0, row[3] = fp.y1, row[4] = fp.d0, row[5] = fp.d1;
-    row[6] = fp.lattice_points;
-  }
-  return to_numpy(std::move(out), {list.size(), 7});
+  return footprint_rows(list.size(), [&](int64_t i) {
+    return element_footprint(view, frame, list[i], std::numeric_limits<int64_t>::max());
+  });
 }
 
 int orient3d_sign(const CArray<double, nb::shape<4, 3>>& points) {

@@ -145,16 +145,12 @@ nb::ndarray<nb::numpy, int64_t> footprints(const GridArrays& grid, const nb::dic
   const std::vector<GridBlock> bricks = grid_bricks(grid.block());
   const Frame frame = frame_from_dict(frame_dict);
   const WorldRays rays = rays_from(basis);
-  std::vector<int64_t> out(which.size() * 7);
-  for (size_t i = 0; i < which.size(); ++i) {
-    if (which[i] < 0 || which[i] >= int64_t(bricks.size()))
-      throw std::invalid_argument("brick_footprints: brick index " + std::to_string(which[i]) + " out of range");
-    const Footprint fp = brick_footprint(bricks[which[i]], frame, rays, std::numeric_limits<int64_t>::max());
-    int64_t* row = out.data() + 7 * i;
-    row[0] = fp.x0, row[1] = fp.x1, row[2] = fp.y0, row[3] = fp.y1, row[4] = fp.d0, row[5] = fp.d1;
-    row[6] = fp.lattice_points;
-  }
-  return to_numpy(std::move(out), {which.size(), 7});
+  for (int64_t b : which)
+    if (b < 0 || b >= int64_t(bricks.size()))
+      throw std::invalid_argument("brick_footprints: brick index " + std::to_string(b) + " out of range");
+  return footprint_rows(which.size(), [&](int64_t i) {
+    return brick_footprint(bricks[which[i]], frame, rays, std::numeric_limits<int64_t>::max());
+  });
 }
 
 }  // namespace

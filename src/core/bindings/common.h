@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "cancel.h"
+#include "footprint.h"
 #include "frame.h"
 #include "mesh_view.h"
 
@@ -66,12 +67,33 @@ auto run_cancellable(F&& f) {
   return result;
 }
 
+/// Footprints (n, 7) int64 [x0, x1, y0, y1, d0, d1, lattice points] of n items,
+/// footprint_of(i) computing item i's (in parallel, without the GIL).
+template <class F>
+auto footprint_rows(size_t n, F&& footprint_of);
+
 /// Wraps a std::vector in a numpy array that owns it.
 template <class T>
 nb::ndarray<nb::numpy, T> to_numpy(std::vector<T>&& v, std::initializer_list<size_t> shape) {
   auto* owned = new std::vector<T>(std::move(v));
   nb::capsule owner(owned, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
   return nb::ndarray<nb::numpy, T>(owned->data(), shape, owner);
+}
+
+template <class F>
+auto footprint_rows(size_t n, F&& footprint_of) {
+  std::vector<int64_t> out(n * 7);
+  {
+    nb::gil_scoped_release release;
+#pragma omp parallel for schedule(static, 4096)
+    for (int64_t i = 0; i < int64_t(n); ++i) {
+      const Footprint fp = footprint_of(i);
+      int64_t* row = out.data() + 7 * i;
+      row[0] = fp.x0, row[1] = fp.x1, row[2] = fp.y0, row[3] = fp.y1, row[4] = fp.d0, row[5] = fp.d1;
+      row[6] = fp.lattice_points;
+    }
+  }
+  return to_numpy(std::move(out), {n, 7});
 }
 
 }  // namespace hybridvr::bindings
