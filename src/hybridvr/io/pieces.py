@@ -1,0 +1,105 @@
+"""Per-rank reads: each rank gets only its piece of a file.
+
+- Array volumes (``.npy``, ``.raw``) are memory-mapped: each rank keeps views of its block
+  of cells plus the shared node layer (``RectilinearGrid.split``), so only the pages of
+  its own block are ever read from disk.
+- Every other format is a single file read by the root rank, split there in the data's
+  own order (``data.split(size)``) and sent piece by piece, so no other rank ever holds
+  the whole data set.
+
+The pieces are exactly those ``render(data, comm=SimulatedComm(P))`` makes from the
+whole data set, so the picture does not depend on how the data was read.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import npz
+from ..parallel import as_comm
+from ..parallel.comm import message_bytes
+from . import format_of, load
+
+#: Formats whose readers map the file instead of reading it.
+MAPPED = ("npy", "raw")
+
+
+class _Message(dict):
+    """A received piece as the .npz readers take an archive (``files`` + ``[]``)."""
+
+    @property
+    def files(self):
+        return list(self)
+
+
+def _as_message(piece):
+    """The arrays of a data piece, as the .npz layout stores them."""
+    for kind, (cls, _, write) in npz._KINDS.items():
+        if isinstance(piece, cls):
+            return {"kind": np.array(kind), **write(piece)}
+    raise TypeError(f"cannot send a {type(piece).__name__}")  # pragma: no cover - load() returns the kinds above
+
+
+def _from_message(message, path):
+    kind = str(message["kind"])
+    return npz._KINDS[kind][1](_Message(message), path)
+
+
+def load_pieces(path, comm, **options):
+    """The pieces of the data in `path` for the ranks this process plays.
+
+    Parameters
+    ----------
+    path : path-like
+        Any file :func:`hybridvr.load` reads.
+    comm : hybridvr.parallel.Comm or mpi4py communicator
+        The ranks; every rank must call this (it is collective).
+    **options
+        Reader options, as for :func:`hybridvr.load`.
+
+    Returns
+    -------
+    list
+        One piece per local rank (``comm.local_ranks``): under MPI a list of one, for
+        :class:`~hybridvr.parallel.SimulatedComm` all of them. Each piece has
+        ``read_notes``, including how many bytes of arrays the rank received or
+        mapped.
+
+    Examples
+    --------
+    >>> import numpy as np, os, tempfile
+    >>> from hybridvr.parallel import SimulatedComm
+    >>> path = os.path.join(tempfile.mkdtemp(), "rho.npy")
+    >>> np.save(path, np.arange(5 * 4 * 3, dtype=np.float32).reshape(5, 4, 3))
+    >>> [p.dims for p in load_pieces(path, SimulatedComm(2))]
+    [(3, 4, 3), (3, 4, 3)]
+    """
+    comm = as_comm(comm)
+    size = comm.size
+    if format_of(path).name in MAPPED:
+        whole = load(path, **options)
+        pieces = whole.split(size) if size > 1 else [whole]
+        mine = [pieces[r] for r in comm.local_ranks]
+        for piece in mine:
+            piece.read_notes = [*getattr(whole, "read_notes", []),
+                                f"memory-mapped block of {piece.num_cells} of {whole.num_cells} cells"]
+        return mine
+    # One rank reads; the pieces travel in the exchange's message format.
+    sends = []
+    for rank in comm.local_ranks:
+        messages = [None] * size
+        if rank == 0:
+            whole = load(path, **options)
+            notes = list(getattr(whole, "read_notes", []))
+            pieces = whole.split(size) if size > 1 else [whole]
+            messages = [{**_as_message(p), "read_notes": np.array(notes)} for p in pieces]
+        sends.append(messages)
+    received = comm.alltoallv(sends)
+    mine = []
+    for inbox in received:
+        message = inbox[0]
+        piece = _from_message({k: v for k, v in message.items() if k != "read_notes"}, path)
+        piece.read_notes = [str(n) for n in message["read_notes"]] + [
+            f"piece of {piece.num_cells} cells, {message_bytes(message)} bytes received from rank 0"]
+        mine.append(piece)
+    return mine
