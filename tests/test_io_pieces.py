@@ -51,6 +51,12 @@ def test_pieces_make_the_whole_and_the_same_picture(files, kind, ranks):
         assert np.array_equal(serial.rgba, parallel.rgba)
 
 
+def test_load_with_comm_gives_the_pieces(files):
+    pieces = hybridvr.load(files["vtu"], comm=SimulatedComm(2))
+    assert [p.num_cells for p in pieces] == [p.num_cells for p in hybridvr.load(files["vtu"]).split(2)]
+    assert hybridvr.load(files["npy"], comm=hybridvr.parallel.SerialComm()).dims == (9, 9, 9)
+
+
 def test_mapped_pieces_are_views_of_the_file(files):
     (first, second) = load_pieces(files["npy"], SimulatedComm(2))
     values = first.point_data["rho"]

@@ -146,7 +146,7 @@ def _read_npz(path, field):
 
 
 def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spacing=None, origin=None,
-         columns=None, dataset=None, format=None):
+         columns=None, dataset=None, format=None, comm=None):
     """Read a data file into the data kind it holds, choosing the reader by extension.
 
     Parameters
@@ -179,6 +179,11 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
         HDF5: the dataset or group to read, e.g. ``"/fluid/rho"``.
     format : str, optional
         A name from :data:`FORMATS` to use instead of the extension.
+    comm : hybridvr.parallel.Comm or mpi4py communicator, optional
+        Read only this rank's piece (collective: every rank calls it), as
+        :func:`hybridvr.io.pieces.load_pieces` does: array volumes memory-map their
+        block, other files are read by rank 0 and scattered. Returns the piece, or
+        the list of pieces for a :class:`~hybridvr.parallel.SimulatedComm`.
 
     Returns
     -------
@@ -212,6 +217,12 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
     >>> hybridvr.io.load(path).point_data["charge"].tolist()
     [1.0, -1.0]
     """
+    if comm is not None:
+        from .pieces import load_pieces
+
+        pieces = load_pieces(path, comm, field=field, frame=frame, dims=dims, dtype=dtype, order=order,
+                             spacing=spacing, origin=origin, columns=columns, dataset=dataset, format=format)
+        return pieces[0] if len(pieces) == 1 else pieces
     path = Path(os.fspath(path))
     if format is not None:
         if format not in FORMATS:

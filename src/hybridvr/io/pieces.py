@@ -18,7 +18,7 @@ import numpy as np
 from .. import npz
 from ..parallel import as_comm
 from ..parallel.comm import message_bytes
-from . import format_of, load
+from . import FORMATS, format_of, load
 
 #: Formats whose readers map the file instead of reading it.
 MAPPED = ("npy", "raw")
@@ -76,7 +76,8 @@ def load_pieces(path, comm, **options):
     """
     comm = as_comm(comm)
     size = comm.size
-    if format_of(path).name in MAPPED:
+    fmt = FORMATS[options["format"]].name if options.get("format") in FORMATS else format_of(path).name
+    if fmt in MAPPED:
         whole = load(path, **options)
         pieces = whole.split(size) if size > 1 else [whole]
         mine = [pieces[r] for r in comm.local_ranks]
