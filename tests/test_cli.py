@@ -1,5 +1,5 @@
 """The hybridvr command: demo (every kind), render of the .npz layout (every kind), samplers,
-and one-line errors."""
+and one-line errors (the options of issue 5 are in test_cli_options.py)."""
 
 import json
 import subprocess
@@ -174,7 +174,8 @@ def test_bad_file_content_is_a_read_error(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     bad.write_text("not a zip")
     assert main(["render", str(bad)]) == 2
-    assert "not a readable .npz archive" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip().splitlines()  # hybridvr.load's message, naming the file
+    assert len(err) == 1 and "bad.npz: not an .npz archive" in err[0], err
 
 
 def test_entry_point_help():

@@ -12,13 +12,15 @@ at that value the last of them wins.  NaN values are transparent black.
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import numbers
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
-from hybridvr.errors import InvalidParameterError, InvalidTransferFunctionError
+from hybridvr.errors import InvalidParameterError, InvalidTransferFunctionError, ReadError
 
 __all__ = ["TransferFunction", "TransferTables", "default_unit_distance"]
 
@@ -149,6 +151,79 @@ def _resolve_colormap(colormap):
     pos = np.asarray(cm.color_stops.stops, dtype=np.float64)
     order = np.argsort(pos, kind="stable")
     return pos[order], colors[order], label
+
+
+#: Spans of the control points that mark a ParaView preset as normalized (its built-in
+#: presets use these; ParaView rescales a preset onto the data range when applying it).
+PARAVIEW_NORMALIZED_SPANS = ((0.0, 1.0), (-1.0, 1.0))
+
+
+def _paraview_quads(values, where, what):
+    """A ParaView flat list ``[x0, a0, b0, c0, x1, ...]`` as an (n, 4) float64 array."""
+    if isinstance(values, (str, bytes, dict)) or not isinstance(values, (list, tuple)):
+        raise InvalidTransferFunctionError(f"{where}: expected a flat list of numbers ({what}), "
+                                           f"got {type(values).__name__}")
+    bad = [i for i, v in enumerate(values) if _real(v) is None]
+    if bad:
+        raise InvalidTransferFunctionError(f"{where}[{bad[0]}] = {_fmt(values[bad[0]])}: expected a number")
+    if len(values) == 0 or len(values) % 4:
+        raise InvalidTransferFunctionError(f"{where}: {len(values)} numbers, expected a non-empty list of "
+                                           f"{what} quadruples (a multiple of 4)")
+    quads = np.asarray(values, dtype=np.float64).reshape(-1, 4)
+    finite = np.isfinite(quads).all(axis=1)
+    if not finite.all():
+        i = int(np.flatnonzero(~finite)[0])
+        raise InvalidTransferFunctionError(f"{where}: point {i} = {_fmt(quads[i])}: expected finite numbers")
+    return quads
+
+
+def _paraview_preset(source, name):
+    """The chosen preset dict of a ParaView preset file / JSON value, and a label for messages."""
+    if isinstance(source, (str, os.PathLike)):
+        label = os.fspath(source)
+        try:
+            with open(label, encoding="utf-8") as f:
+                text = f.read()
+        except (OSError, UnicodeDecodeError) as exc:
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise ReadError(f"{label}: cannot read the ParaView preset ({reason})") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ReadError(f"{label}: not a ParaView preset JSON file ({exc})") from None
+    else:
+        label, data = "preset", source
+    presets = data if isinstance(data, list) else [data]
+    if not presets or not all(isinstance(p, dict) for p in presets):
+        raise InvalidTransferFunctionError(
+            f"{label}: expected a ParaView preset, a JSON object (or a list of them) with 'RGBPoints'")
+    names = [p.get("Name") for p in presets]
+    if name is not None:
+        chosen = [p for p in presets if p.get("Name") == name]
+        if not chosen:
+            shown = ", ".join(repr(n) for n in names if n is not None) or "no named presets"
+            raise InvalidTransferFunctionError(f"{label}: no preset named {name!r}; it has {shown}")
+        preset = chosen[0]
+    else:
+        with_points = [p for p in presets if "RGBPoints" in p]
+        preset = with_points[0] if with_points else presets[0]
+    if "RGBPoints" not in preset:
+        kind = " (a categorical preset with IndexedColors, which is not supported)" \
+            if "IndexedColors" in preset else ""
+        what = f"preset {preset['Name']!r}" if isinstance(preset.get("Name"), str) else "the preset"
+        raise InvalidTransferFunctionError(
+            f"{label}: {what} has no 'RGBPoints' [x, r, g, b, ...]{kind}; export the colormap from "
+            "ParaView's Color Map Editor")
+    where = f"{label}: {'preset ' + repr(preset['Name']) + ' ' if isinstance(preset.get('Name'), str) else ''}"
+    return preset, where
+
+
+def _log10_points(xs, where):
+    if (xs <= 0).any():
+        i = int(np.flatnonzero(xs <= 0)[0])
+        raise InvalidTransferFunctionError(f"{where}point {i} at x = {_fmt(xs[i])}: log=True needs positive "
+                                           "values (the field is rendered as its log10)")
+    return np.log10(xs)
 
 
 def _interp(x, xp, fp):
@@ -321,6 +396,114 @@ class TransferFunction:
                 f"preset = {name!r}: unknown preset; "
                 f"choose one of {', '.join(map(repr, _PRESETS))}")
         return cls(**{**_PRESETS[name], **kw})
+
+    @classmethod
+    def from_paraview(cls, source, name=None, *, range=None, rescale=None, log=False, opacity=None,
+                      unit_distance=None):
+        """A transfer function from a ParaView colormap preset (the Color Map Editor's export).
+
+        A ParaView preset file is a JSON list of objects (or one object) with ``"Name"``,
+        ``"RGBPoints"`` ``[x, r, g, b, x, r, g, b, ...]`` and, optionally, the opacity
+        ``"Points"`` ``[x, alpha, midpoint, sharpness, ...]``. Colours and opacities are
+        interpolated linearly between the points (in RGB: ParaView's ``ColorSpace``,
+        and the midpoint and sharpness of opacity points, are not used).
+
+        Parameters
+        ----------
+        source : path-like, dict or list
+            The preset file, or its parsed JSON.
+        name : str, optional
+            Which preset of a file that holds several (default: the first with
+            ``RGBPoints``).
+        range : (vmin, vmax), optional
+            Where a rescaled preset lies, in data units (unused by a preset whose points
+            are used as written). Without it a rescaled preset's colours lie over the
+            field's range (as a colormap does); its opacity ``Points`` need `range`.
+        rescale : bool, optional
+            True: map the preset's span (its first to last ``RGBPoints`` x) linearly
+            onto `range`; False: its x values are data values, used as written.
+            None (default): rescale when the preset is normalized, i.e. its points span
+            exactly [0, 1] or [-1, 1] (ParaView's built-in presets; a preset exported
+            after applying it to data holds that data's values).
+        log : bool
+            For a field rendered as its log10 (``hybridvr render --scale log``): x values
+            used as written are data values, placed at their log10 (they must be > 0).
+            Rescaled presets are placed on `range`, which is then in log10 units.
+        opacity : list of (value, alpha), optional
+            Opacity control points in data units, instead of the preset's ``Points``
+            (default: those, else the default ramp).
+        unit_distance : float, optional
+            As for the constructor.
+
+        Raises
+        ------
+        ReadError
+            A file that cannot be read or is not JSON.
+        InvalidTransferFunctionError
+            No ``RGBPoints`` (or no preset of that `name`), malformed or unsorted
+            points, colours or opacities outside [0, 1], opacity ``Points`` of a
+            rescaled preset without `range`.
+
+        Examples
+        --------
+        >>> preset = {"Name": "Blue to Red", "RGBPoints": [0, 0, 0, 1, 1, 1, 0, 0],
+        ...           "Points": [0, 0, 0.5, 0, 1, 0.8, 0.5, 0]}
+        >>> tf = TransferFunction.from_paraview(preset, range=(10, 20))   # normalized: rescaled
+        >>> tf.colors
+        ((10.0, (0.0, 0.0, 1.0)), (20.0, (1.0, 0.0, 0.0)))
+        >>> tf.opacity([15.0]).tolist()
+        [0.4]
+        >>> TransferFunction.from_paraview({"RGBPoints": [2, 0, 0, 1, 5, 1, 0, 0]}).colors   # data units
+        ((2.0, (0.0, 0.0, 1.0)), (5.0, (1.0, 0.0, 0.0)))
+        """
+        preset, where = _paraview_preset(source, name)
+        rgb = _paraview_quads(preset["RGBPoints"], where + "RGBPoints", "x, r, g, b")
+        points = None
+        if opacity is None and preset.get("Points") is not None:
+            points = _paraview_quads(preset["Points"], where + "Points", "x, alpha, midpoint, sharpness")
+        lo, hi = float(rgb[0, 0]), float(rgb[-1, 0])
+        if rescale is not None and not isinstance(rescale, (bool, np.bool_)):
+            raise InvalidParameterError(f"rescale = {rescale!r}, expected None, True or False")
+        if range is not None:
+            range = _parse_range(range, "range", InvalidTransferFunctionError)
+            if rescale is not None and not rescale:
+                raise InvalidParameterError(
+                    f"{where}range = {_fmt(range)}: the preset's points are used as written (data units, "
+                    f"from {_fmt(lo)} to {_fmt(hi)}); pass rescale=True to map them onto range")
+        # _parse_points checks order and [0, 1] with the preset's own numbers in the messages.
+        _parse_points([(x, tuple(c)) for x, *c in rgb.tolist()], where + "RGBPoints", rgb=True)
+        if points is not None:
+            _parse_points([(x, a) for x, a, _, _ in points.tolist()], where + "Points", rgb=False)
+        if rescale is None:
+            rescale = (lo, hi) in PARAVIEW_NORMALIZED_SPANS
+        colors_x = rgb[:, 0]
+        opacity_x = None if points is None else points[:, 0]
+        kw = dict(opacity=opacity, unit_distance=unit_distance)
+        if rescale:
+            def normalized(x):
+                return (x - lo) / (hi - lo) if hi > lo else np.full_like(x, 0.5)
+            if range is None:
+                if points is not None:
+                    raise InvalidTransferFunctionError(
+                        f"{where}has opacity Points on a normalized scale; pass range=(vmin, vmax) to place them "
+                        "(or opacity=...)")
+                import cmap
+
+                label = preset.get("Name") if isinstance(preset.get("Name"), str) else "preset"
+                stops = [(float(p), tuple(c)) for p, c in zip(normalized(colors_x), rgb[:, 1:].tolist())]
+                return cls(colormap=cmap.Colormap(stops, name=f"paraview:{label}"), **kw)
+            vmin, vmax = range
+            colors_x = vmin + normalized(colors_x) * (vmax - vmin)
+            if opacity_x is not None:
+                opacity_x = vmin + normalized(opacity_x) * (vmax - vmin)
+        elif log:
+            colors_x = _log10_points(colors_x, where + "RGBPoints ")
+            if opacity_x is not None:
+                opacity_x = _log10_points(opacity_x, where + "Points ")
+        colors = [(float(x), tuple(c)) for x, c in zip(colors_x, rgb[:, 1:].tolist())]
+        if points is not None:
+            kw["opacity"] = [(float(x), float(a)) for x, a in zip(opacity_x, points[:, 1])]
+        return cls(colors=colors, **kw)
 
     # Read-only views of the constructor arguments (``opacity`` is the evaluating method).
     colormap = property(lambda self: self._colormap, doc="Colormap name (a list for an array).")
