@@ -47,7 +47,7 @@ sys.path.insert(0, str(HERE))
 
 import bench_unstructured as bu  # noqa: E402  (helpers shared with the unstructured benchmark)
 from bench_unstructured import (  # noqa: E402
-    COLOR_POINTS, COLORMAP, DEFAULT_CACHE, FIELD, FROZEN_ENV, OPACITY, VTK_INSTALL_HINT, _vtk_image,
+    COLOR_POINTS, COLORMAP, DEFAULT_CACHE, FIELD, FROZEN_ENV, OPACITY, VTK_INSTALL_HINT,
     core_build, find_vtk_python, fmt_seconds, freeze_hybridvr, import_frozen_hybridvr, load_png, log,
     machine_text, make_camera, parse_size, peak_rss_mb, psnr, python_sources_sha, save_png, stage_text,
     wait_quiet, write_json)
@@ -308,49 +308,13 @@ def worker_vtk(spec):
     mapper.SetNumberOfThreads(threads)
     out["sample_distance"] = mapper.GetSampleDistance()
     out["threads"] = mapper.GetNumberOfThreads()
-    volume = vtk.vtkVolume()
-    volume.SetMapper(mapper)
-    volume.SetProperty(prop)
-
-    renderer = vtk.vtkRenderer()
-    renderer.SetBackground(0.0, 0.0, 0.0)
-    renderer.AddVolume(volume)
-    cam = scene["camera"]
-    camera = vtk.vtkCamera()
-    camera.SetPosition(*cam["position"])
-    camera.SetFocalPoint(*cam["focal_point"])
-    camera.SetViewUp(*cam["view_up"])
-    camera.SetViewAngle(cam["view_angle"])
-    camera.OrthogonalizeViewUp()
-    camera.SetClippingRange(*scene["clipping_range"])
-    renderer.SetActiveCamera(camera)
-
-    window = vtk.vtkRenderWindow()
-    window.SetOffScreenRendering(1)
-    window.SetSize(*scene["size"])
-    window.SetMultiSamples(0)
-    window.AddRenderer(renderer)
-    out["window_class"] = window.GetClassName()
-    flush()
-    for i in range(1 + spec["repeat"]):
-        camera.SetClippingRange(*scene["clipping_range"])  # keep hybridvr's near/far
-        t = time.perf_counter()
-        window.Render()
-        seconds = time.perf_counter() - t
-        out["renders"].append(seconds)
-        if i == 0:
-            caps = window.ReportCapabilities() or ""
-            out["gl_renderer"] = next((ln.split(":", 1)[1].strip() for ln in caps.splitlines()
-                                       if "renderer string" in ln.lower()), None)
-            if spec.get("png"):
-                save_png(spec["png"], _vtk_image(vtk, numpy_support, window))
+    def summarize(out):
         out["seconds_first"] = out["renders"][0]
         # The time compared: the render after the first (median if several); the first
         # includes the mapper's setup (min-max volume, tables).
-        out["seconds"] = (float(np.median(out["renders"][1:])) if len(out["renders"]) > 1
-                          else out["renders"][0])
-        out["ok"] = True
-        flush()
+        out["seconds"] = float(np.median(out["renders"][1:])) if len(out["renders"]) > 1 else out["renders"][0]
+
+    bu.time_vtk_renders(vtk, numpy_support, mapper, prop, scene, spec, out, flush, summarize)
 
 
 # ----------------------------------------------------------------------------- table

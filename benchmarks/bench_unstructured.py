@@ -384,6 +384,17 @@ def worker_vtk(spec):
         mapper.SetImageSampleDistance(1.0)
     if spec["mapper"] == "raycast":
         mapper.SetNumberOfThreads(spec["threads"])
+    def summarize(out):
+        out["seconds"] = out["renders"][0]
+        out["seconds_second"] = (float(np.median(out["renders"][1:])) if len(out["renders"]) > 1 else None)
+
+    time_vtk_renders(vtk, numpy_support, mapper, prop, scene, spec, out, flush, summarize)
+
+
+def time_vtk_renders(vtk, numpy_support, mapper, prop, scene, spec, out, flush, summarize):
+    """Renders `mapper` with `prop` from the scene's camera 1 + spec["repeat"] times,
+    appending each Render() time to out["renders"] and calling summarize(out) and
+    flush() after each (so a timed-out worker still reports what it measured)."""
     volume = vtk.vtkVolume()
     volume.SetMapper(mapper)
     volume.SetProperty(prop)
@@ -412,17 +423,14 @@ def worker_vtk(spec):
         camera.SetClippingRange(*scene["clipping_range"])  # keep hybridvr's near/far
         t = time.perf_counter()
         window.Render()
-        seconds = time.perf_counter() - t
-        out["renders"].append(seconds)
+        out["renders"].append(time.perf_counter() - t)
         if i == 0:
             caps = window.ReportCapabilities() or ""
             out["gl_renderer"] = next((ln.split(":", 1)[1].strip() for ln in caps.splitlines()
                                        if "renderer string" in ln.lower()), None)
             if spec.get("png"):
                 save_png(spec["png"], _vtk_image(vtk, numpy_support, window))
-        out["seconds"] = out["renders"][0]
-        out["seconds_second"] = (float(np.median(out["renders"][1:])) if len(out["renders"]) > 1
-                                 else None)
+        summarize(out)
         out["ok"] = True
         flush()
 
