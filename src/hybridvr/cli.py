@@ -1,5 +1,6 @@
 """The ``hybridvr`` command: ``demo [--kind K]``, ``render FILE`` (any format :func:`hybridvr.load`
-reads, also under mpiexec, and from a ``--scene`` TOML file), ``info FILE`` and ``simulate``.
+reads, also under mpiexec, and from a ``--scene`` TOML file), ``info FILE``, ``simulate`` and
+``movie [FILE] --orbit DEGREES | --path PATH.json`` (numbered PNGs, resumable, and an MP4).
 
 Every bad option value (on the command line or in a scene file) is one line,
 ``hybridvr: error: ...``, and exit code 2; see docs/guide.md for the options.
@@ -47,6 +48,7 @@ COMMAND_DEFAULTS = {
     "render": {"output": "render.png"},
     "simulate": {"ranks": 16, "output": "simulate.png"},
     "info": {},
+    "movie": {"output_dir": "frames", "fps": 24.0, "no_resume": False, "axis": "view_up"},
 }
 
 
@@ -242,6 +244,11 @@ PARSERS = {
     "dtype": _string, "order": _choice("xyz", "zyx"), "spacing": _numbers(3, "SX,SY,SZ: three numbers"),
     "origin": _numbers(3, "OX,OY,OZ: three numbers"), "frame": _number(int), "dataset": _string,
     "format": _format, "columns": _columns,
+    # hybridvr movie
+    "demo": _choice(*DEMO_KINDS), "orbit": _number(float), "axis": _choice("view_up", "x", "y", "z"),
+    "frames": _number(int, "an integer >= 1", lambda v: v >= 1), "path": _string,
+    "interpolation": _choice("linear", "catmull-rom"), "output_dir": _string, "mp4": _string,
+    "fps": _number(float, "a finite number > 0", lambda v: v > 0), "no_resume": _boolean,
 }
 #: Scene-file keys whose relative paths are relative to the scene file's folder.
 PATH_KEYS = ("file", "camera", "colormap", "output", "save_camera")
@@ -458,6 +465,7 @@ def build_parser():
     _add_sampler_options(simulate)
     _add_view_options(simulate)
     _add_reader_options(simulate)
+    _add_movie_parser(sub)
     parser.subparser_actions = {name: p._actions for name, p in sub.choices.items()}
     return parser
 
@@ -876,6 +884,8 @@ def _run(s):
 
     if s.command == "info":
         return _info(s)
+    if s.command == "movie":
+        return _movie(s)
     data, demo_kind = _data(s)
     if s.crop is not None:
         data = crop(data, s.crop)
@@ -1154,8 +1164,236 @@ def _info(s):
     print_info(s.file, fmt, describe(data, width, height, samples, s.sampler))
 
 
+# --------------------------------------------------------------------------------------------
+# movie
+
+#: The view options of ``render`` that ``movie`` leaves out: its frames go to --output-dir (and
+#: --mp4), each frame's camera comes from --orbit or --path, and resuming replaces --no-clobber.
+MOVIE_SKIPS = ("-o", "--output", "--save-camera", "--legend", "--no-clobber", "--stats")
+#: Frames of a --path when neither --frames nor the path file's "frames" says.
+PATH_FRAMES = 120
+#: Degrees per frame of an --orbit without --frames.
+ORBIT_DEGREES_PER_FRAME = 3.0
+#: Path file keys (besides a bare list of key frames).
+PATH_KEYS_JSON = ("keyframes", "frames", "interpolation")
+
+
+class _Without:
+    """A parser that ignores the arguments named in `skip` (to reuse render's option groups)."""
+
+    def __init__(self, parser, skip):
+        self.parser, self.skip = parser, skip
+
+    def add_argument(self, *names, **options):
+        if not any(name in self.skip for name in names):
+            return self.parser.add_argument(*names, **options)
+        return None
+
+
+def _add_movie_parser(sub):
+    movie = sub.add_parser(
+        "movie", help="render an orbit or a camera path to numbered PNGs and an MP4",
+        description="Render a data file (or the demo data) along an orbit (--orbit DEGREES) or a camera path "
+                    "(--path PATH.json, key frames that may fly into the data) to numbered PNGs in --output-dir, "
+                    "then join them into an MP4 with --mp4 (imageio and imageio-ffmpeg: pip install "
+                    "\"hybridvr[movie]\"). Frames already in the folder are not rendered again (--no-resume: "
+                    "all are). Every frame uses the same transfer function over the whole data's field ranges.")
+    movie.add_argument("file", nargs="?", default=None,
+                       help="input file (default: the demo data set, --demo KIND; tets without --demo)")
+    movie.add_argument("--demo", default=None, metavar="KIND",
+                       help=f"render the built-in data set KIND ({', '.join(DEMO_KINDS)}) instead of a file")
+    movie.add_argument("--tets", default=None, help="demo tets when no file is given (default 200000)")
+    g = movie.add_argument_group("camera motion (give --orbit or --path)")
+    g.add_argument("--orbit", default=None, metavar="DEGREES",
+                   help="turn the camera (--camera, after --azimuth/--elevation/--zoom) DEGREES about the focal "
+                        "point: frame i at i * DEGREES / FRAMES (360: a loop)")
+    g.add_argument("--axis", default=None, metavar="view_up|x|y|z",
+                   help="the orbit's axis through the focal point (default view_up: VTK's azimuth)")
+    g.add_argument("--path", default=None, metavar="PATH.json",
+                   help="camera key frames: a JSON list of cameras (as --save-camera writes, each with an optional "
+                        "time \"t\"), or {\"keyframes\": [...], \"frames\": N, \"interpolation\": ...}")
+    g.add_argument("--interpolation", default=None, metavar="linear|catmull-rom",
+                   help="--path: straight lines between key frames (default) or a Catmull-Rom spline through them")
+    g.add_argument("--frames", default=None, metavar="N",
+                   help=f"number of frames (default: --orbit one per {ORBIT_DEGREES_PER_FRAME:g} degrees; --path "
+                        f"the file's \"frames\", else {PATH_FRAMES})")
+    o = movie.add_argument_group("output")
+    o.add_argument("--output-dir", default=None, metavar="DIR",
+                   help="folder of the numbered PNGs frame_00000.png, ... (default frames; created if missing)")
+    o.add_argument("--mp4", default=None, metavar="OUT.mp4", help="also join the frames into this H.264 MP4")
+    o.add_argument("--fps", default=None, help="frames per second of the MP4 (default 24)")
+    o.add_argument("--no-resume", action="store_const", const=True, default=None,
+                   help="render every frame again, also those already in --output-dir")
+    _add_field_options(movie)
+    _add_sampler_options(movie)
+    _add_view_options(_Without(movie, MOVIE_SKIPS))
+    _add_reader_options(movie)
+    return movie
+
+
+def _several_ranks():
+    """True when started by an MPI launcher with more than one rank."""
+    import os
+
+    return any(int(os.environ.get(v, "1") or 1) > 1
+               for v in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE"))
+
+
+def _read_path_file(path):
+    """(key frames, frames or None, interpolation or None) of a --path JSON file."""
+    where = f"--path {path}"
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise errors.ReadError(f"{where}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise errors.ReadError(f"{where}: cannot read the path file ({exc})") from None
+    try:
+        document = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise errors.ReadError(f"{where}: not valid JSON ({exc})") from None
+    if isinstance(document, list):
+        return document, None, None
+    if not isinstance(document, dict) or "keyframes" not in document:
+        raise errors.InvalidParameterError(
+            f"{where}: expected a JSON list of camera key frames, or an object with \"keyframes\" (and optionally "
+            "\"frames\", \"interpolation\")")
+    unknown = sorted(set(document) - set(PATH_KEYS_JSON))
+    if unknown:
+        raise errors.InvalidParameterError(f"{where}: unknown key {unknown[0]!r}; the keys are "
+                                           f"{', '.join(PATH_KEYS_JSON)}")
+    frames, interpolation = document.get("frames"), document.get("interpolation")
+    shown = lambda key: f"{where}: \"{key}\" ="  # noqa: E731
+    if frames is not None:
+        frames = _parse("frames", frames, shown)
+    if interpolation is not None:
+        interpolation = _parse("interpolation", interpolation, shown)
+    return document["keyframes"], frames, interpolation
+
+
+def _movie_cameras(s, data, demo_kind):
+    from . import movie
+
+    if s.orbit is not None:
+        camera = _camera(s, data.bounds)
+        if demo_kind is not None and s.camera == "outside" and s.zoom == 1.0:
+            camera.zoom(DEMO_ZOOM[demo_kind])
+        frames = s.frames or max(1, math.ceil(abs(s.orbit) / ORBIT_DEGREES_PER_FRAME))
+        return movie.orbit_cameras(camera, frames, s.orbit, s.axis)
+    keyframes, file_frames, file_interpolation = s.path_file
+    frames = s.frames or file_frames or PATH_FRAMES
+    try:
+        return movie.path_cameras(keyframes, frames, interpolation=s.interpolation or file_interpolation or "linear")
+    except errors.HybridVRError as exc:
+        raise type(exc)(f"--path {s.path}: {exc}") from None
+
+
+def _movie_manifest(s, cameras):
+    """What the frames depend on, kept in the output folder: resuming with other settings is refused."""
+    skip = {"command", "output_dir", "mp4", "fps", "no_resume", "threads", "max_memory", "orbit", "axis", "path",
+            "path_file", "frames", "interpolation", "camera", "azimuth", "elevation", "zoom"}
+    settings = {k: v for k, v in sorted(vars(s).items()) if k not in skip}
+    if settings.get("file") is not None:
+        settings["file"] = str(Path(settings["file"]).resolve())
+    return {"hybridvr": "movie", "settings": settings, "cameras": [c.to_dict() for c in cameras]}
+
+
+@contextlib.contextmanager
+def _frame_progress(total):
+    """A rich progress bar over the frames on a terminal; else one line per frame on stderr."""
+    if not sys.stderr.isatty():
+        def line(index, total, path, result):
+            state = "already there" if result is None else f"{sum(result.stats['seconds'].values()):.2f} s"
+            print(f"frame {index + 1}/{total}: {path} ({state})", file=sys.stderr, flush=True)
+        yield line
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
+        TimeRemainingColumn
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True)) as bar:
+        task = bar.add_task("frames", total=total)
+
+        def update(index, total, path, result):
+            bar.update(task, advance=1, description=path.name + (" (already there)" if result is None else ""))
+        yield update
+
+
+def _movie(s):
+    import time
+
+    from . import movie
+
+    if (s.orbit is None) == (s.path is None):
+        raise errors.InvalidParameterError(
+            "movie: give --orbit DEGREES (turn about the data) or --path PATH.json (camera key frames)"
+            if s.orbit is None else "movie: --orbit and --path both given; give one of them")
+    if s.path is not None:
+        turned = [opt for opt, value, default in (("--camera", s.camera, "outside"), ("--azimuth", s.azimuth, 0.0),
+                                                  ("--elevation", s.elevation, 0.0), ("--zoom", s.zoom, 1.0),
+                                                  ("--axis", s.axis, "view_up")) if value != default]
+        if turned:
+            raise errors.InvalidParameterError(f"{turned[0]}: applies to --orbit only; with --path the key frames "
+                                               "are the cameras")
+    elif s.interpolation is not None:
+        raise errors.InvalidParameterError("--interpolation: applies to --path only")
+    if s.file is not None and s.demo is not None:
+        raise errors.InvalidParameterError(f"--demo {s.demo}: give a FILE or --demo, not both")
+    if _several_ranks():
+        raise errors.InvalidParameterError("movie: renders in one process; run it without mpiexec (or render "
+                                           "frames with hybridvr render under mpiexec)")
+    if Path(s.output_dir).exists() and not Path(s.output_dir).is_dir():  # before reading the data
+        raise errors.OutputError(f"{s.output_dir}: is a file, expected a folder for the frames")
+    if s.mp4 is not None:
+        movie.check_mp4_output(s.mp4)  # before the frames: a missing imageio is found at once
+    s.path_file = _read_path_file(s.path) if s.path is not None else None
+    if s.file is None:
+        demo_kind = s.demo or "tets"
+        if s.tets is not None and demo_kind != "tets":
+            raise errors.InvalidParameterError(f"--tets {s.tets}: applies to the tets demo only, "
+                                               f"not --demo {demo_kind}")
+        data = _demo_data(demo_kind, s.tets)  # None: the default 200000 tets
+    else:
+        if s.tets is not None:
+            raise errors.InvalidParameterError(f"--tets {s.tets}: applies to the demo data only, not to a FILE")
+        data, demo_kind = load_file(s), None
+    if s.crop is not None:
+        data = crop(data, s.crop)
+    field = s.field or ("density" if demo_kind is not None else None)
+    color_spec = _default_field(data, field)
+    opacity_spec = s.opacity_field
+    if s.scale == "log":
+        color_spec, opacity_spec = _log_fields(data, color_spec, opacity_spec)
+    # One transfer function for every frame, over the whole data's ranges (render reduces the
+    # field ranges over the data, not over what a frame's camera sees).
+    tf = _transfer_function(s, _Ranges(data), color_spec, opacity_spec, demo_kind)
+    cameras = _movie_cameras(s, data, demo_kind)
+    width, height = s.size
+    start = time.perf_counter()
+    rendered = []
+    with _frame_progress(len(cameras)) as progress:
+        def count(index, total, path, result):
+            rendered.append(result is not None)
+            progress(index, total, path, result)
+
+        paths = movie.render_movie(
+            data, color_spec, cameras, s.output_dir, resume=not s.no_resume, progress=count,
+            transparent=s.transparent, manifest=_movie_manifest(s, cameras), opacity_field=opacity_spec,
+            transfer_function=tf, width=width, height=height, samples=s.samples, small_elements=s.small_elements,
+            large_element_samples=s.large_element_samples, sampler=s.sampler, kernel=s.kernel,
+            background=s.background, threads=s.threads, max_memory=s.max_memory)
+    done = sum(rendered)
+    print(f"wrote {len(paths)} frames to {s.output_dir} ({width}x{height}; {done} rendered, {len(paths) - done} "
+          f"already there; {time.perf_counter() - start:.2f} s)", file=sys.stderr)
+    if s.mp4 is not None:
+        movie.write_mp4(paths, s.mp4, s.fps, background=s.background)
+        print(f"wrote {s.mp4} ({len(paths)} frames at {s.fps:g} fps)", file=sys.stderr)
+
+
 #: Options whose values may start with a minus sign ("--range -1,0" would look like an option).
-SIGNED_OPTIONS = ("--range", "--crop", "--opacity", "--origin", "--azimuth", "--elevation", "--background",
+SIGNED_OPTIONS = ("--range", "--crop", "--opacity", "--origin", "--azimuth", "--elevation", "--background", "--orbit",
                   "--frame", "--spacing")
 
 
