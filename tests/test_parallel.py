@@ -90,14 +90,59 @@ def test_split_keeps_cells_nodes_and_fields():
         mesh.split(0)
 
 
-@pytest.mark.parametrize("parts", [2, 3, 4, 7, 16])
-def test_bisection_balances_work(parts):
+@pytest.mark.parametrize("parts", [2, 3, 4, 7, 16, 64, 400])
+def test_partition_balances_work(parts):
     rng = np.random.default_rng(parts)
     weights = rng.random((64, 64)) * np.outer(np.hanning(64) + 0.1, np.hanning(64) + 0.1)
-    owner = partition.bisect_tiles(weights, parts)
-    work = np.array([weights[owner == k].sum() for k in range(parts)])
-    assert set(np.unique(owner)) == set(range(parts))
-    assert work.max() / work.mean() < 1.15
+    owner = partition.partition_tiles(weights, parts)
+    work = np.bincount(owner.ravel(), weights=weights.ravel(), minlength=parts)
+    assert owner.shape == weights.shape and set(np.unique(owner)) == set(range(parts))
+    # 400 parts: about 10 tiles each, the heaviest tile 0.65 of a part.
+    assert work.max() / work.mean() < (1.15 if parts == 400 else 1.03)
+
+
+def test_partition_pieces():
+    # The Hilbert order visits every tile once, each step to a neighbour.
+    order = partition.hilbert_order(5, 7)
+    assert sorted(order) == list(range(35))
+    y, x = np.divmod(order, 7)
+    assert np.all(np.abs(np.diff(y)) + np.abs(np.diff(x)) >= 1)
+    assert np.mean(np.abs(np.diff(y)) + np.abs(np.diff(x)) == 1) > 0.8
+    square = partition.hilbert_order(8, 8)
+    ys, xs = np.divmod(square, 8)
+    assert np.all(np.abs(np.diff(ys)) + np.abs(np.diff(xs)) == 1)
+    # Balanced cuts: every chain ends at the prefix nearest its share of what is left.
+    assert partition.balanced_cuts(np.ones(10), 3).tolist() == [0, 3, 6, 10]
+    assert partition.balanced_cuts(np.ones(2), 4).tolist() == [0, 1, 2, 2, 2]
+    # Trades: the heavy part gives a tile or swaps with its neighbour on the curve.
+    weights = np.array([4.0, 4, 1, 1, 1, 1])
+    part = partition.trade_tiles(weights, np.array([0, 0, 0, 1, 1, 1]), 2, tolerance=1.0)
+    load = np.bincount(part, weights=weights)
+    assert load.max() == 6.0
+
+
+def test_probes_predict_stage3_work():
+    # The probe rays' slice counts (no early termination) match stage 3's samples per
+    # tile; with it they match the fused stage 3's samples per rank.
+    mesh = tet_mesh(12)
+    kw = dict(width=192, height=160, samples=256, large_element_samples=0)  # all in stage 3
+    for camera in (hybridvr.Camera.fit(mesh.bounds), hybridvr.Camera.inside(mesh.bounds)):
+        serial = hybridvr.render(mesh, camera=camera, early_termination=1.0, **kw)
+        result = hybridvr.render(mesh, camera=camera, early_termination=1.0, comm=SimulatedComm(6), **kw)
+        predicted = np.array([r["predicted_work"] for r in result.stats["ranks"]])
+        actual = np.array([r["samples_kept"] + r["samples_received"] + r["samples_stage3"]
+                           for r in result.stats["ranks"]])
+        assert actual.sum() == serial.stats["samples_stage1"] + serial.stats["samples_stage3"]
+        np.testing.assert_allclose(predicted, actual, rtol=0.05)
+        # An opaque transfer function: rays stop early, and the probes' small render
+        # predicts where.
+        tf = hybridvr.TransferFunction(opacity=[(0.0, 0.5), (1.0, 0.5)], unit_distance=0.01)
+        opaque = hybridvr.render(mesh, camera=camera, transfer_function=tf, comm=SimulatedComm(6), **kw)
+        assert opaque.stats["samples_stage3"] < 0.8 * serial.stats["samples_stage3"]
+        predicted = np.array([r["predicted_work"] for r in opaque.stats["ranks"]])
+        actual = np.array([r["samples_kept"] + r["samples_received"] + r["samples_stage3"]
+                           for r in opaque.stats["ranks"]])
+        np.testing.assert_allclose(predicted, actual, rtol=0.15)
 
 
 def test_relabel_keeps_parts_where_their_samples_are():
@@ -110,7 +155,29 @@ def test_relabel_keeps_parts_where_their_samples_are():
 def test_simulated_balance_on_a_demo_render():
     mesh = tet_mesh(10)
     result = hybridvr.render(mesh, width=96, height=96, samples=64, comm=SimulatedComm(4))
-    assert result.stats["imbalance"]["post_exchange"] < 1.3
+    assert result.stats["imbalance"]["post_exchange"] < 1.1
+
+
+@pytest.fixture(scope="module")
+def mesh_200k():
+    d = demo_tets(target_tets=200_000)
+    return hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+
+
+@pytest.mark.parametrize("camera", ["outside", "inside"])
+def test_64_ranks_balance_and_stage1_bound(mesh_200k, camera):
+    # The issue's balance test at CI size: 196,608 tets, 512 x 512 x 400, 64 ranks
+    # (1024 tiles, 16 a rank). Work counters, not seconds.
+    mesh, a, ranks = mesh_200k, 100, 64
+    cam = (hybridvr.Camera.fit if camera == "outside" else hybridvr.Camera.inside)(mesh.bounds)
+    kw = dict(camera=cam, width=512, height=512, samples=400, large_element_samples=a)
+    result = hybridvr.render(mesh, comm=SimulatedComm(ranks), **kw)
+    stats = result.stats
+    assert stats["imbalance"]["post_exchange"] <= 1.15
+    for piece, rank in zip(mesh.split(ranks), stats["ranks"]):
+        assert rank["samples_stage1"] + rank["elements_sampled"] <= (a + 1) * piece.num_cells
+    assert stats["elements_deferred"] > 0 and stats["samples_stage3"] > 0 and stats["elements_sent"] > 0
+    assert result.rgba.tobytes() == hybridvr.render(mesh, **kw).rgba.tobytes()
 
 
 @pytest.mark.parametrize("camera", ["outside", "inside"])

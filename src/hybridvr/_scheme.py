@@ -74,13 +74,15 @@ class RankFrame:
         """Screen footprints (n, 7) of the deferred items (only needed with 2+ ranks)."""
         return self.sampler.footprints()
 
-    def tile_work(self):
-        """Work per tile (num_tiles,): samples written here plus deferred items' lattice
-        points over the tiles their boxes cover (spread evenly over those tiles)."""
+    def tile_work(self, grid, out):
+        """This rank's share of the image partition's inputs: adds its deferred items'
+        probe-ray slice counts and optical depths (hybridvr.parallel.partition.ProbeGrid)
+        into `out`, and returns its stage-1 samples per tile (num_tiles,)."""
+        from .parallel import partition
+
         self.tile_samples = self.store.tile_sample_counts()
-        element, tile, share = footprint_tiles(self.footprints, self.store.tiles_x)
-        weights = self.footprints[element, 6] * share
-        return self.tile_samples + np.bincount(tile, weights=weights, minlength=self.store.num_tiles)
+        partition.probe_items(self.sampler, self.scene, self.footprints, grid, out)
+        return self.tile_samples
 
     # --- stage 2: the exchange -----------------------------------------------------------
     def outgoing(self, owner_of_tile, size):

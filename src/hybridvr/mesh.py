@@ -281,7 +281,10 @@ class UnstructuredMesh:
         """`n` pieces with about equal cell counts, in the mesh's own cell order.
 
         Each piece carries only the nodes its cells use (renumbered) and the matching
-        slices of every field; piece k holds cells ``bounds[k]:bounds[k + 1]`` with
+        slices of every field, except that piece 0 also carries the nodes no cell uses:
+        they count in the bounds and field ranges a render reduces over the pieces, as
+        they do for the whole mesh, so the image does not depend on the number of
+        pieces. Piece k holds cells ``bounds[k]:bounds[k + 1]`` with
         ``bounds = np.linspace(0, num_cells, n + 1).astype(int)``, so the pieces
         concatenated in order are the mesh (the paper does not repartition).
 
@@ -297,14 +300,21 @@ class UnstructuredMesh:
         if not 1 <= n <= max(1, self.num_cells):
             raise InvalidMeshError(f"split: n = {n}, expected 1 <= n <= {self.num_cells} (the number of cells)")
         bounds = np.linspace(0, self.num_cells, n + 1).astype(np.int64)
-        return [self._piece(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        used = np.zeros(self.num_points, dtype=bool)
+        used[self.connectivity] = True
+        unused = np.flatnonzero(~used)
+        return [self._piece(int(a), int(b), unused if k == 0 else None)
+                for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:]))]
 
-    def _piece(self, first, stop):
+    def _piece(self, first, stop, extra_nodes=None):
         begin, end = self.offsets[first], self.offsets[stop]
-        nodes, connectivity = np.unique(self.connectivity[begin:end], return_inverse=True)
+        cell_nodes = self.connectivity[begin:end]
+        nodes_in = cell_nodes if extra_nodes is None or not len(extra_nodes) else \
+            np.concatenate([cell_nodes, extra_nodes])
+        nodes, connectivity = np.unique(nodes_in, return_inverse=True)
         piece = UnstructuredMesh.__new__(UnstructuredMesh)
         piece.points = self.points[nodes]
-        piece._set_topology(connectivity.astype(np.int64).ravel(), self.cell_types[first:stop],
+        piece._set_topology(connectivity.astype(np.int64).ravel()[:len(cell_nodes)], self.cell_types[first:stop],
                             self.offsets[first:stop + 1] - begin)
         piece.point_data = {k: v[nodes] for k, v in self.point_data.items()}
         piece.cell_data = {k: v[first:stop] for k, v in self.cell_data.items()}

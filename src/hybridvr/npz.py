@@ -57,6 +57,22 @@ from .points import PointCloud
 from .rectilinear import RectilinearGrid
 
 
+class _Members:
+    """The arrays of an open NpzFile, read on demand; a damaged member (bad CRC, cut-short
+    or garbled .npy header, unsupported compression, ...) is a ReadError naming it."""
+
+    def __init__(self, archive, path):
+        self._archive, self._path = archive, path
+        self.files = archive.files
+
+    def __getitem__(self, key):
+        try:
+            return self._archive[key]
+        except Exception as exc:  # zipfile, zlib and numpy's header parser raise many kinds
+            raise ReadError(f"{self._path}: entry {key!r} cannot be read, the archive is damaged "
+                            f"({type(exc).__name__}: {exc})") from None
+
+
 def _fields(archive, prefix):
     return {k.split("/", 1)[1]: archive[k] for k in archive.files if k.startswith(prefix)}
 
@@ -199,6 +215,7 @@ def load_npz(path):
     if not isinstance(archive, np.lib.npyio.NpzFile):
         raise ReadError(f"{path}: holds a single array, expected an .npz archive of named arrays")
     with archive:
+        archive = _Members(archive, path)
         _, reader, _ = _KINDS[_kind(archive, path)]
         try:
             return reader(archive, path)

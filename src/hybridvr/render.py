@@ -460,16 +460,38 @@ def _default_point_radius(comm, pieces, first_ids):
 
 
 def _image_partition(comm, ranks):
-    """owner_of_tile (num_tiles,) int32, the same on every rank (hybridvr.parallel.partition)."""
-    store = ranks[0].store
+    """owner_of_tile (num_tiles,) int32, the same on every rank (hybridvr.parallel.partition):
+    predicted work per tile (stage-1 samples + stage-3 samples from probe rays, after early
+    termination), cut into balanced parts, relabelled to the ranks holding their data."""
+    from ._scheme import footprint_tiles
+
+    store, scene = ranks[0].store, ranks[0].scene
     if comm.size == 1:
         return np.zeros(store.num_tiles, dtype=np.int32)
-    work = comm.allreduce([rank.tile_work() for rank in ranks], "sum")
-    part_of_tile = partition.bisect_tiles(work.reshape(store.tiles_y, store.tiles_x), comm.size)
-    reports = comm.allgather([partition.best_parts(part_of_tile, rank.tile_samples.reshape(part_of_tile.shape),
-                                                   comm.size) for rank in ranks])
+    overlapping = scene.kernel is not None  # kernel spheres overlap; elements and bricks do not
+    grid = partition.ProbeGrid(scene.frame, comm.size, scene.background_depth, overlapping=overlapping)
+    # One dense vector per process, not per rank: the ranks this process plays add into
+    # it as they go (SimulatedComm plays hundreds), then one allreduce sums the processes.
+    probes = np.zeros((3 if overlapping else 2, grid.size))
+    samples = np.zeros(store.num_tiles)
+    for rank in ranks:
+        samples += rank.tile_work(grid, probes)
+    # The process's sum stands for its last rank's contribution, zeros for the others.
+    total = comm.allreduce([0] * (len(ranks) - 1) + [np.concatenate([samples, probes.ravel()])], "sum")
+    samples, probes = total[:store.num_tiles], total[store.num_tiles:].reshape(len(probes), grid.size)
+    fused = not (scene.nearest and scene.piece_sampler.supports_nearest)
+    work = samples + grid.predicted_stage3(probes[0], probes[1], scene.early_termination, fused,
+                                           misses=probes[2] if overlapping else None)
+    part_of_tile = partition.partition_tiles(work.reshape(store.tiles_y, store.tiles_x), comm.size).ravel()
+    reports = comm.allgather([partition.best_parts(part_of_tile, rank.tile_samples, comm.size,
+                                                   footprint_tiles(rank.footprints, store.tiles_x)[:2])
+                              for rank in ranks])
     rank_of_part = partition.relabel_parts(reports, comm.size)
-    return rank_of_part[part_of_tile].ravel().astype(np.int32)
+    owner_of_tile = rank_of_part[part_of_tile].astype(np.int32)
+    predicted = np.bincount(owner_of_tile, weights=work, minlength=comm.size)
+    for rank in ranks:
+        rank.predicted_work = float(predicted[rank.rank])
+    return owner_of_tile
 
 
 SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
@@ -481,7 +503,8 @@ SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate"
 def _collect_stats(comm, ranks, seconds, passes):
     per_rank = comm.allgather([{**{key: int(rank.stats[key]) for key in SUMMED},
                                 "samples_kept": int(rank.samples_kept),
-                                "stage1_threshold": int(rank.stage1_threshold)} for rank in ranks])
+                                "stage1_threshold": int(rank.stage1_threshold),
+                                "predicted_work": float(getattr(rank, "predicted_work", 0.0))} for rank in ranks])
     stats = {key: sum(r[key] for r in per_rank) for key in SUMMED}
     stats.update(passes=passes, ranks=per_rank)
     stats["seconds"] = {name: seconds.get(name, 0.0)
@@ -494,5 +517,7 @@ def _collect_stats(comm, ranks, seconds, passes):
     stats["imbalance"] = {
         "stage1": imbalance([r["samples_stage1"] + r["elements_sampled"] for r in per_rank]),
         "post_exchange": imbalance([r["samples_kept"] + r["samples_received"] + r["samples_stage3"] for r in per_rank]),
+        # What the image partition expected post_exchange to be (1.0 with one rank).
+        "predicted": imbalance([r["predicted_work"] for r in per_rank]),
     }
     return stats

@@ -116,8 +116,8 @@ def read_npy(path, *, field=None, order=None, spacing=None, origin=None, dims=No
                         f"{_NPY_MAGIC!r})")
     try:
         array = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
-        raise ReadError(f"{path}: not a readable .npy file ({exc})") from None
+    except Exception as exc:  # numpy's header parser raises many kinds on a damaged header (TokenError, ...)
+        raise ReadError(f"{path}: not a readable .npy file ({type(exc).__name__}: {exc})") from None
     if array.dtype.kind not in "biuf":
         raise ReadError(f"{path}: dtype {array.dtype}, expected a real numeric array")
     order = _order(order, "xyz")

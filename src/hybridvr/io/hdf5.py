@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidParameterError, ReadError
+from ..errors import HybridVRError, InvalidParameterError, ReadError
 from ..points import PointCloud
 from ..rectilinear import RectilinearGrid
 from . import _common, arrays
@@ -202,8 +202,11 @@ def read_hdf5(path, *, dataset=None, field=None, order=None, spacing=None, origi
             if positions is not None:
                 return _common.attach(_cloud(path, group, positions, specs, notes), notes)
             return _common.attach(_grid(path, group, None, specs, options, notes), notes)
-    except (OSError, KeyError, RuntimeError) as exc:  # h5py's errors on damaged files
-        raise ReadError(f"{path}: not a readable HDF5 file ({exc})") from None
+    except HybridVRError:
+        raise
+    except Exception as exc:  # h5py on a damaged file: OSError, KeyError, ..., or objects that are None
+        raise ReadError(f"{path}: not a readable HDF5 file, damaged or cut short ({type(exc).__name__}: {exc})") \
+            from None
 
 
 def _lookup(path, handle, dataset):

@@ -128,7 +128,7 @@ class _Cursor:
             raise ReadError(f"{self.where()}: the file ends, expected {what}")
         end = len(self.block) if end < 0 else end
         text = self.block[self.pos:end].strip()
-        return text, end + 1
+        return text, min(end + 1, len(self.block))  # a last line without a newline ends at the end
 
     def take(self, what):
         text, self.pos = self.line(what)

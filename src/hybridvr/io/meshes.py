@@ -380,6 +380,39 @@ def _xdmf_series(meshio, path, frame, notes):
     return meshio.Mesh(points, cells, point_data=point_data, cell_data=cell_data)
 
 
+class _EndOfFileGuard(io.BufferedReader):
+    """A binary file that raises ReadError once its reader keeps asking for lines past
+    the end. meshio's Gmsh reader loops over counts read from the file (``for _ in
+    range(num_real_tags): f.readline()``): a damaged count such as 10^14 would spin at
+    the end of the file for hours instead of failing."""
+
+    #: Lines asked for at the end of the file before it is a ReadError (meshio asks a few).
+    LIMIT = 1000
+
+    def __init__(self, path, source):
+        super().__init__(io.FileIO(path, "rb"))
+        self._source, self._past_end = source, 0
+
+    def readline(self, size=-1):
+        line = super().readline(size)
+        if not line and size != 0:
+            self._past_end += 1
+            if self._past_end > self.LIMIT:
+                raise ReadError(f"{self._source}: damaged or cut short: a count in the file promises more lines "
+                                "than it has (the reader kept reading past its end)")
+        return line
+
+
+def _read_gmsh(meshio, path, plain):
+    """meshio's Gmsh reader on a file guarded against reading past its end."""
+    try:
+        from meshio.gmsh.main import read_buffer
+    except ImportError:  # another meshio layout: its plain reader
+        return meshio.gmsh.read(str(plain))
+    with _EndOfFileGuard(plain, path) as stream:
+        return read_buffer(stream)
+
+
 def _read_with_meshio(meshio, path, plain, fmt, frame, notes):
     module = getattr(meshio, MESHIO_FORMATS[fmt][0])
     if fmt == "xdmf" and b'CollectionType="Temporal"' in _common.head(plain, 1 << 16):
@@ -389,6 +422,8 @@ def _read_with_meshio(meshio, path, plain, fmt, frame, notes):
                         "supported yet")
     if fmt != "exodus":
         _common.frame_index(path, frame, 1)
+    if fmt == "gmsh":
+        return _read_gmsh(meshio, path, plain)
     return module.read(str(plain))
 
 

@@ -1,65 +1,517 @@
-"""The image partition, made after stage 1 (PAPER "The hybrid scheme").
+"""The image partition, made after stage 1 (PAPER "The hybrid scheme"; docs/parallel.md).
 
-1. Every rank counts its work per image tile (samples it wrote, plus the lattice points
-   of its deferred elements' boxes over the tile); one allreduce gives the global
-   histogram, a dense array over tiles (not over ranks).
-2. Weighted recursive bisection cuts the tile grid into `size` rectangles of about
-   equal work: a rectangle meant for k parts is cut across its longer side where the
-   work to the left reaches k1/k of its total (k1 = k // 2), and so on down to one part.
-3. Parts are relabelled to the ranks that already hold most of their samples: each
-   rank reports only its few best parts (sparse, O(P) values in all), and a greedy
-   matching takes the largest (samples, rank, part) pairs first; parts no rank
-   claimed go to the ranks left over, in order.
+1. **Work per tile.** The samples stage 1 wrote in a tile are known exactly (the store's
+   tile histogram). Stage 3's are predicted with *probe rays*, one per s x s pixel block
+   (ProbeGrid), cast through every deferred item (tets, the tets of a hexahedron, wedge
+   or pyramid, kernel spheres, grid bricks): per probe ray and depth bin, the slices the
+   ray spends inside the item (exact along the ray) and their optical depth (the opacity
+   transfer function at the item's interpolated value). These dense arrays over probe
+   rays x depth bins (not over ranks) are summed over all ranks in one allreduce. Stage 3
+   fused with compositing stops sampling a ray once its opacity reaches the termination
+   value, checked after every depth window, so a probe ray's window counts only while
+   the optical depth in front of it is below -ln(1 - early_termination): a small volume
+   render of the frame at probe resolution predicts where rays stop. Kernel spheres
+   overlap, and a sample counts once: their bins hold the union of the chords (each
+   placed at random in the bin) and the mean value.
+2. **Parts.** The tiles, in Hilbert order, are cut into `parts` chains, each ending at
+   the exact prefix nearest its share of the weight left; then the heaviest part trades
+   tiles (a move, or a swap of a heavier tile for a lighter one) with a lighter part near
+   it on the curve, until the heaviest is within TOLERANCE of the mean or no trade helps.
+3. **Relabelling.** Parts go to the ranks that already hold most of what they need: each
+   rank reports its TOP_PARTS best parts by its own stage-1 samples there plus
+   ELEMENT_SAMPLES per own deferred item overlapping the part (sparse, O(P) values in
+   all); a greedy matching takes the largest (value, rank, part) triples first; parts no
+   rank claimed go to the ranks left over, in order.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .. import _core
+
 TOP_PARTS = 4  # parts each rank reports for the relabelling
+ELEMENT_SAMPLES = 32  # relabelling: a deferred item not sent is worth this many samples
+TOLERANCE = 1.01  # the trading stops once the heaviest part is within this of the mean
+REACH = 3  # parts trade tiles with the parts up to this far along the curve
+MIN_PROBE_RAYS = 16384  # probe rays in a frame, at least, and
+PROBE_RAYS_PER_PART = 32  # at least this many per part
+MAX_PROBE_SPACING = 16  # pixels between probe rays, at most (one tile)
+BATCH = 1 << 20  # (item, probe ray) pairs per numpy batch
+
+# Tets of each cell type (VTK node order), for the probes: the rasterizer samples the
+# cells themselves; these tets cover the same volume (up to non-planar faces).
+TET_SPLITS = {
+    10: ((0, 1, 2, 3),),
+    12: ((0, 1, 3, 4), (1, 2, 3, 6), (1, 4, 5, 6), (3, 4, 6, 7), (1, 3, 4, 6)),
+    13: ((0, 1, 2, 3), (1, 2, 3, 4), (2, 3, 4, 5)),
+    14: ((0, 1, 2, 4), (0, 2, 3, 4)),
+}
 
 
-def bisect_tiles(weights, parts):
-    """Part index (tiles_y, tiles_x) int32 of each tile: `parts` rectangles of about
-    equal total weight.
+# ----------------------------------------------------------------------------- probes
+
+class ProbeGrid:
+    """Probe rays (one per `spacing` x `spacing` pixel block, through its centre pixel)
+    x stage-3 depth windows, and the frame they sample.
 
     Examples
     --------
-    >>> bisect_tiles(np.ones((2, 4)), 2).tolist()
+    >>> import hybridvr
+    >>> frame = hybridvr.Camera((0, 0, 5), (0, 0, 0), view_up=(0, 1, 0)).frame((-1, 1, -1, 1, -1, 1), 64, 48, 100)
+    >>> grid = ProbeGrid(frame, parts=4)
+    >>> grid.spacing, grid.rays_x, grid.rays_y, grid.bins, grid.size
+    (4, 16, 12, 2, 384)
+    """
+
+    def __init__(self, frame, parts, background_depth=None, overlapping=False):
+        self.frame = frame
+        w, h = frame.width, frame.height
+        spacing = MAX_PROBE_SPACING
+        # Enough rays for every part to get PROBE_RAYS_PER_PART, and MIN_PROBE_RAYS (or
+        # one per 4 x 4 pixels on small images, where a probe costs about a sample).
+        wanted = max(min(MIN_PROBE_RAYS, w * h // 16), PROBE_RAYS_PER_PART * parts)
+        while spacing > 1 and -(-w // spacing) * -(-h // spacing) < wanted:
+            spacing //= 2
+        self.spacing = spacing
+        self.rays_x, self.rays_y = -(-w // spacing), -(-h // spacing)
+        # Depth bins: stage 3's windows, or a quarter of one for overlapping items (the
+        # union of their chords is estimated per bin).
+        self.window = int(_core.STAGE3_WINDOW)
+        self.bin = self.window // (4 if overlapping else 1)
+        self.bins = -(-frame.samples // self.bin)
+        self.size = self.rays_x * self.rays_y * self.bins
+        # Each probe ray stands for its block of pixels (smaller at the right and bottom).
+        self.px = np.minimum(np.arange(self.rays_x) * spacing + spacing // 2, w - 1)
+        self.py = np.minimum(np.arange(self.rays_y) * spacing + spacing // 2, h - 1)
+        block_x = np.minimum(spacing, w - np.arange(self.rays_x) * spacing)
+        block_y = np.minimum(spacing, h - np.arange(self.rays_y) * spacing)
+        self.ray_pixels = (block_y[:, None] * block_x[None, :]).ravel().astype(np.float64)
+        size = _core.TILE_SIZE
+        tiles_x = -(-w // size)
+        tile_y, tile_x = self.py // size, self.px // size
+        self.tile_of_ray = (tile_y[:, None] * tiles_x + tile_x[None, :]).ravel()
+        self.num_tiles = tiles_x * -(-h // size)
+        # Camera-space ray of each probe: position (x0, y0, 0) + z (dx, dy, 1).
+        xn = 2.0 * (self.px + 0.5) / w - 1.0
+        yn = 1.0 - 2.0 * (self.py + 0.5) / h
+        half_h = frame.tan_half if frame.perspective else frame.parallel_scale
+        half_w = half_h * frame.aspect
+        gx, gy = np.meshgrid(xn * half_w, yn * half_h)
+        if frame.perspective:
+            self.dx, self.dy = gx.ravel(), gy.ravel()
+            self.x0 = self.y0 = np.zeros(self.dx.size)
+        else:
+            self.x0, self.y0 = gx.ravel(), gy.ravel()
+            self.dx = self.dy = np.zeros(self.x0.size)
+        self.perspective = bool(frame.perspective)
+        self.secant = np.sqrt(1.0 + self.dx**2 + self.dy**2)  # ray length per unit depth
+        # Last slice (exclusive) each probe ray may sample: background geometry ends it.
+        self.end_slice = np.full(self.dx.size, frame.samples, dtype=np.int64)
+        if background_depth is not None:
+            distance = background_depth[self.py[:, None], self.px[None, :]].ravel()
+            with np.errstate(invalid="ignore", over="ignore"):
+                limit = np.ceil((distance / self.secant - frame.near) / frame.dz - 0.5)
+            self.end_slice = np.clip(np.nan_to_num(limit, nan=frame.samples, posinf=frame.samples),
+                                     0, frame.samples).astype(np.int64)
+
+    def ray_spans(self, footprints):
+        """(first x, count x, first y, count y) of the probe rays whose pixel lies in each
+        footprint's pixel box (footprints (n, 7)), and their number (n,)."""
+        fp = np.asarray(footprints, dtype=np.int64).reshape(-1, 7)
+        fx = np.searchsorted(self.px, fp[:, 0], side="left")
+        nx = np.maximum(np.searchsorted(self.px, fp[:, 1], side="right") - fx, 0)
+        fy = np.searchsorted(self.py, fp[:, 2], side="left")
+        ny = np.maximum(np.searchsorted(self.py, fp[:, 3], side="right") - fy, 0)
+        valid = (fp[:, 0] <= fp[:, 1]) & (fp[:, 2] <= fp[:, 3]) & (fp[:, 6] > 0)
+        return np.stack([fx, nx, fy, ny]), nx * ny * valid
+
+    def pairs(self, spans, count):
+        """(item, flat ray index) arrays of every item's probe rays, in batches of about
+        BATCH pairs (items with no ray are skipped)."""
+        fx, nx, fy, ny = spans
+        items = np.flatnonzero(count)
+        if not len(items):
+            return
+        cumulative = np.cumsum(count[items])
+        ends = np.searchsorted(cumulative, np.arange(BATCH, cumulative[-1], BATCH), side="left") + 1
+        for a, b in zip([0, *ends], [*ends, len(items)]):
+            chunk = items[a:b]
+            c = count[chunk]
+            item = np.repeat(chunk, c)
+            k = np.arange(len(item)) - np.repeat(np.cumsum(c) - c, c)
+            width = nx[item]
+            yield item, (fy[item] + k // width) * self.rays_x + fx[item] + k % width
+
+    def deposit(self, out, ray, z_lo, z_hi, alpha, beta, kappa_of):
+        """Adds segments [z_lo, z_hi] (camera depth) along probe rays `ray` into `out`
+        (counts, then optical depths, each of `size`): the slices inside each segment per
+        window and their optical depth, the opacity value along a segment being
+        alpha z + beta (evaluated at the middle of each window's piece). With `kappa_of`
+        None (overlapping items), the second array gets slices x value instead."""
+        f = self.frame
+        z_lo, z_hi = np.maximum(z_lo, f.near), np.minimum(z_hi, f.far)
+        keep = z_lo <= z_hi  # (False for NaN)
+        ray, alpha, beta = ray[keep], alpha[keep], beta[keep]
+        s_lo = np.maximum(np.ceil((z_lo[keep] - f.near) / f.dz - 0.5), 0).astype(np.int64)
+        s_hi = np.minimum(np.floor((z_hi[keep] - f.near) / f.dz - 0.5).astype(np.int64), self.end_slice[ray] - 1)
+        keep = s_hi >= s_lo
+        ray, s_lo, s_hi, alpha, beta = ray[keep], s_lo[keep], s_hi[keep], alpha[keep], beta[keep]
+        b0, b1 = s_lo // self.bin, s_hi // self.bin
+        pieces = b1 - b0 + 1
+        seg = np.repeat(np.arange(len(ray)), pieces)
+        depth_bin = b0[seg] + np.arange(pieces.sum()) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+        first = np.maximum(s_lo[seg], depth_bin * self.bin)
+        last = np.minimum(s_hi[seg], depth_bin * self.bin + self.bin - 1)
+        slices = (last - first + 1).astype(np.float64)
+        z_mid = f.near + (0.5 * (first + last) + 0.5) * f.dz
+        value = alpha[seg] * z_mid + beta[seg]
+        r = ray[seg]
+        # Overlapping items (kappa_of None) add up values: the sample's value is their mean.
+        tau = slices * (value if kappa_of is None else kappa_of(value) * self.secant[r] * (f.dz / self.unit_distance))
+        cell = r * self.bins + depth_bin
+        out[0] += np.bincount(cell, weights=slices, minlength=self.size)
+        out[1] += np.bincount(cell, weights=tau, minlength=self.size)
+        if kappa_of is None:
+            # Overlapping chords: a slice of the bin is outside a chord of l slices placed
+            # at random with probability 1 - l / L; the third array sums -ln of that.
+            length = np.minimum(self.bin, self.frame.samples - depth_bin * self.bin)
+            out[2] += np.bincount(cell, weights=-np.log(np.maximum(1.0 - slices / length, 1e-6)), minlength=self.size)
+
+    def set_opacity(self, tables, opacity_channel, unit_distance):
+        """Optical depth per unit distance, -ln(1 - a), of the opacity transfer function."""
+        table = np.asarray(tables.opacity_table, dtype=np.float64)
+        lo, hi = tables.opacity_domain
+        self._kappa_x = np.linspace(lo, hi, len(table))
+        self._kappa = -np.log1p(-np.minimum(table, 1.0 - 1e-7))
+        self.unit_distance = float(unit_distance)
+        self.opacity_channel = opacity_channel
+
+    def kappa_of(self, values):
+        kappa = np.interp(values, self._kappa_x, self._kappa)
+        return np.where(np.isnan(kappa), 0.0, kappa)  # NaN samples are transparent
+
+    def predicted_stage3(self, counts, tau, early_termination, fused, misses=None):
+        """Stage-3 samples per tile (num_tiles,) from the summed probe arrays (`misses`:
+        the third array of overlapping items, or None)."""
+        counts = counts.reshape(-1, self.bins)
+        tau = tau.reshape(-1, self.bins)
+        if misses is not None:
+            # Kernel spheres overlap: a slice counts once (the union of the chords, each
+            # placed at random in its bin), and its value is the mean of the values there.
+            length = np.minimum(self.bin, self.frame.samples - np.arange(self.bins) * self.bin)
+            union = length * -np.expm1(-misses.reshape(-1, self.bins))
+            value = np.where(counts > 0, tau / np.maximum(counts, 1e-300), np.nan)
+            step = (self.secant * (self.frame.dz / self.unit_distance))[:, None]
+            tau = union * self.kappa_of(value) * step
+            counts = union
+        if fused and early_termination < 1.0:
+            # A window is sampled while the optical depth in front of it is below the limit.
+            limit = -np.log1p(-float(early_termination))
+            window = np.arange(self.bins) * self.bin // self.window
+            per_window = np.zeros((len(tau), window[-1] + 1))
+            np.add.at(per_window.T, window, tau.T)
+            before = np.cumsum(per_window, axis=1) - per_window
+            counts = counts * (before[:, window] < limit)
+        per_ray = counts.sum(axis=1) * self.ray_pixels
+        return np.bincount(self.tile_of_ray, weights=per_ray, minlength=self.num_tiles)
+
+
+def probe_items(sampler, scene, footprints, grid, out):
+    """Adds the probe-ray arrays of `sampler`'s deferred items (their footprints (n, 7))
+    into `out`: (slices, optical depths) for elements and bricks; (slices, slices x
+    value, -ln miss probabilities) for kernel spheres, which overlap."""
+    grid.set_opacity(scene.tables, scene.opacity_channel, scene.unit_distance)
+    if len(footprints) == 0:
+        return
+    if hasattr(sampler, "mesh"):
+        _probe_mesh(sampler, scene, footprints, grid, out)
+    elif hasattr(sampler, "centers"):
+        _probe_kernel(sampler, scene, footprints, grid, out)
+    elif hasattr(sampler, "grid"):
+        _probe_grid(sampler, scene, footprints, grid, out)
+
+
+def _probe_mesh(sampler, scene, footprints, grid, out):
+    piece = sampler.piece
+    spans, count = grid.ray_spans(footprints)
+    hit = np.flatnonzero(count)  # deferred items with a probe ray in their box
+    cells = sampler.deferred[hit]
+    values, per_node = sampler.fields[scene.opacity_channel]
+    values = np.asarray(values, dtype=np.float64)
+    camera = np.ascontiguousarray(sampler.camera_points.T)  # (3, points)
+    types = piece.cell_types[cells]
+    if np.all(types == 10):  # only tets: four nodes each (the piece may hold other cells too)
+        groups = [(piece.connectivity[piece.offsets[cells][:, None] + np.arange(4)], hit)]
+    else:
+        groups = []
+        starts = piece.offsets[cells]
+        for code, splits in TET_SPLITS.items():
+            which = np.flatnonzero(types == code)
+            if len(which):
+                local = np.asarray(splits, dtype=np.int64)
+                nodes = piece.connectivity[starts[which][:, None, None] + local[None]].reshape(-1, 4)
+                groups.append((nodes, np.repeat(hit[which], len(local))))  # owner: index into deferred
+    for nodes, owner in groups:
+        nodes = nodes.T  # (4, m)
+        node_values = values[nodes] if per_node else values[sampler.deferred[owner]][None]
+        _cast_tets([c[nodes] for c in camera], node_values, spans[:, owner], count[owner], grid, out)
+
+
+FACES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))  # the face opposite each vertex
+
+
+def _cast_tets(xyz, node_values, spans, count, grid, out):
+    """Probe rays through tets with camera-space vertex coordinates xyz = (x, y, z), each
+    (4, m); node_values (4, m), or (1, m) for a cell value."""
+    # Barycentric coordinate i as a linear function nx x + ny y + nz z - c (1 at vertex i,
+    # 0 on the opposite face): planes[4 i: 4 i + 4] = (nx, ny, nz, c), one column per tet.
+    x, y, z = xyz
+    planes = np.empty((16, x.shape[1]))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for i, (a, b, c) in enumerate(FACES):
+            ux, uy, uz = x[b] - x[a], y[b] - y[a], z[b] - z[a]
+            wx, wy, wz = x[c] - x[a], y[c] - y[a], z[c] - z[a]
+            nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+            scale = 1.0 / (nx * (x[i] - x[a]) + ny * (y[i] - y[a]) + nz * (z[i] - z[a]))
+            nx, ny, nz = nx * scale, ny * scale, nz * scale
+            planes[4 * i:4 * i + 4] = nx, ny, nz, nx * x[a] + ny * y[a] + nz * z[a]
+    count = np.where(np.isfinite(planes).all(axis=0), count, 0)  # degenerate tets: none
+    per_node = len(node_values) == 4
+    for item, ray in grid.pairs(spans, count):
+        g = planes[:, item]
+        dx, dy = grid.dx[ray], grid.dy[ray]
+        z_lo = np.full(len(item), -np.inf)
+        z_hi = np.full(len(item), np.inf)
+        alpha = np.zeros(len(item))
+        beta = np.zeros(len(item)) if per_node else node_values[0, item]
+        # Along the ray (x0 + z dx, y0 + z dy, z): lambda_i = A_i z + B_i >= 0 inside.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for i in range(4):
+                A = g[4 * i] * dx
+                A += g[4 * i + 1] * dy
+                A += g[4 * i + 2]
+                B = -g[4 * i + 3]
+                if not grid.perspective:
+                    B = B + g[4 * i] * grid.x0[ray] + g[4 * i + 1] * grid.y0[ray]
+                root = -B / A
+                np.maximum(z_lo, root, out=z_lo, where=A > 0)
+                np.minimum(z_hi, root, out=z_hi, where=A < 0)
+                z_hi[(A == 0) & (B < 0)] = -np.inf
+                if per_node:
+                    vi = node_values[i, item]
+                    alpha += A * vi
+                    beta += B * vi
+        grid.deposit(out, ray, z_lo, z_hi, alpha, beta, grid.kappa_of)
+
+
+def _probe_kernel(sampler, scene, footprints, grid, out):
+    items = sampler.deferred
+    f = scene.frame
+    centers = sampler.centers[items]
+    min_radius = scene.kernel["min_radius"]
+    if min_radius >= 0:
+        floor = np.full(len(items), min_radius)
+    elif f.perspective:  # as the core's kernel_min_radius: 1.5 sample spacings at the centre's depth
+        z = np.maximum(centers[:, 2], f.near)
+        corner = np.sqrt(1.0 + f.tan_half**2 * (1.0 + f.aspect**2))
+        inv_cos = np.minimum(corner, np.linalg.norm(np.column_stack([centers[:, :2], z]), axis=1) / z)
+        floor = 1.5 * np.maximum(2.0 * z * f.tan_half / f.height, f.dz * inv_cos)
+    else:
+        floor = np.full(len(items), 1.5 * max(2.0 * f.parallel_scale / f.height, f.dz))
+    radii = np.maximum(sampler.radii[items], floor)
+    values = np.asarray(sampler.values[scene.opacity_channel], dtype=np.float64)[items]
+    for item, ray in grid.pairs(*grid.ray_spans(footprints)):
+        c, r = centers[item], radii[item]
+        d = np.column_stack([grid.dx[ray], grid.dy[ray], np.ones(len(ray))])
+        o = np.column_stack([grid.x0[ray], grid.y0[ray], np.zeros(len(ray))]) - c
+        # |o + z d|^2 = r^2
+        a, b, cc = (d * d).sum(axis=1), (o * d).sum(axis=1), (o * o).sum(axis=1) - r * r
+        disc = b * b - a * cc
+        root = np.sqrt(np.maximum(disc, 0.0))
+        z_lo = np.where(disc > 0, (-b - root) / a, np.inf)
+        z_hi = np.where(disc > 0, (-b + root) / a, -np.inf)
+        grid.deposit(out, ray, z_lo, z_hi, np.zeros(len(item)), values[item], None)
+
+
+def _probe_grid(sampler, scene, footprints, grid, out):
+    ranges = _core.grid_brick_ranges(sampler.grid)[sampler.deferred]
+    axes = sampler.axes
+    lo = np.column_stack([axes[a][ranges[:, 2 * a]] for a in range(3)])
+    hi = np.column_stack([axes[a][ranges[:, 2 * a + 1]] for a in range(3)])
+    values, per_node = sampler.fields[scene.opacity_channel]
+    eye, right, up, forward = scene.world_basis
+    for item, ray in grid.pairs(*grid.ray_spans(footprints)):
+        origin = eye + grid.x0[ray, None] * right + grid.y0[ray, None] * up
+        direction = grid.dx[ray, None] * right + grid.dy[ray, None] * up + forward
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0 = (lo[item] - origin) / direction
+            t1 = (hi[item] - origin) / direction
+        parallel = direction == 0
+        inside = (origin >= lo[item]) & (origin <= hi[item])
+        t_near = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
+        t_far = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
+        z_lo, z_hi = t_near.max(axis=1), t_far.min(axis=1)
+        # The value at the segment's middle (nearest cell or lower node), constant along it.
+        z_mid = 0.5 * (np.maximum(z_lo, scene.frame.near) + np.minimum(z_hi, scene.frame.far))
+        point = origin + np.nan_to_num(z_mid)[:, None] * direction
+        index = [np.clip(np.searchsorted(axes[a], point[:, a], side="right") - 1, 0,
+                         values.shape[a] - 1) for a in range(3)]
+        value = np.asarray(values[index[0], index[1], index[2]], dtype=np.float64)
+        grid.deposit(out, ray, z_lo, z_hi, np.zeros(len(item)), value, grid.kappa_of)
+
+
+# ----------------------------------------------------------------------------- parts
+
+def hilbert_order(tiles_y, tiles_x):
+    """Flat tile indices (row-major) in the order of a Hilbert curve over the grid.
+
+    Examples
+    --------
+    >>> hilbert_order(2, 2).tolist()
+    [0, 2, 3, 1]
+    """
+    n = 1
+    while n < max(tiles_y, tiles_x):
+        n *= 2
+    y, x = np.divmod(np.arange(tiles_y * tiles_x, dtype=np.int64), tiles_x)
+    d = np.zeros_like(x)
+    s = n // 2
+    while s > 0:
+        rx, ry = (x & s) > 0, (y & s) > 0
+        d += s * s * ((3 * rx) ^ ry)
+        flip = ~ry & rx
+        x, y = np.where(flip, n - 1 - x, x), np.where(flip, n - 1 - y, y)
+        x, y = np.where(~ry, y, x), np.where(~ry, x, y)
+        s //= 2
+    return np.argsort(d, kind="stable")
+
+
+def balanced_cuts(weights, parts):
+    """Cuts (parts + 1,) of a sequence into `parts` contiguous chains, each ending at the
+    exact prefix nearest its share of what is left (the remaining weight over the
+    remaining parts), so the slack spreads along the curve.
+
+    Examples
+    --------
+    >>> balanced_cuts(np.array([1.0, 1, 1, 1, 4]), 2).tolist()
+    [0, 4, 5]
+    """
+    weights = np.asarray(weights, dtype=np.float64)
+    n = len(weights)
+    prefix = np.concatenate([[0.0], np.cumsum(weights)])
+    cuts, start = [0], 0
+    for k in range(parts - 1):
+        left = parts - k
+        target = prefix[start] + (prefix[n] - prefix[start]) / left
+        j = int(np.searchsorted(prefix, target))
+        lo, hi = start + 1, max(n - (left - 1), min(start + 1, n))  # a tile a chain while tiles last
+        options = [c for c in (j - 1, j) if lo <= c <= hi] or [min(max(lo, j), max(hi, start))]
+        start = min(options, key=lambda c: abs(prefix[c] - target))
+        cuts.append(start)
+    cuts.append(n)
+    return np.asarray(cuts, dtype=np.int64)
+
+
+def trade_tiles(weights, part, parts, reach=REACH, tolerance=TOLERANCE, max_trades=None):
+    """Improves `part` (tile -> part, parts numbered along the curve): the heaviest part
+    gives a tile, or swaps a heavier tile for a lighter one, with a lighter part up to
+    `reach` away on the curve (up to 4 x `reach` when none of those helps), choosing the
+    trade that leaves the lower maximum of the two, until the heaviest part is within
+    `tolerance` of the mean or no trade lowers it. Every trade moves less than the gap
+    between the two loads, so the sum of squared loads falls and the loop ends.
+
+    Examples
+    --------
+    >>> trade_tiles(np.array([3.0, 1, 1, 1]), np.array([0, 0, 1, 1]), 2).tolist()
+    [0, 1, 1, 1]
+    """
+    w = np.asarray(weights, dtype=np.float64).ravel()
+    part = np.asarray(part).ravel().copy()
+    load = np.bincount(part, weights=w, minlength=parts)
+    members = [list(np.flatnonzero(part == k)) for k in range(parts)]
+    mean = load.mean()
+    stuck = np.zeros(parts, dtype=bool)
+    for _ in range(4 * parts if max_trades is None else max_trades):
+        p = int(np.argmax(np.where(stuck, -np.inf, load)))
+        if stuck[p] or load[p] <= tolerance * mean:
+            break
+        wp = w[members[p]]
+        best = None
+        for r in (reach, 4 * reach):
+            qs = np.array([q for q in range(max(0, p - r), min(parts, p + r + 1)) if load[q] < load[p]], dtype=np.int64)
+            if not len(qs) or not len(wp):
+                continue
+            gap = load[p] - load[qs]
+            # Moving d (0 < d < gap) from p to q leaves max = load[p] - min(d, gap - d).
+            moves = np.minimum(wp[:, None], gap[None, :] - wp[:, None])
+            sizes = np.array([len(members[q]) for q in qs])
+            theirs = np.concatenate([members[q] for q in qs]).astype(np.int64) if sizes.sum() else np.zeros(0, np.int64)
+            column = np.repeat(np.arange(len(qs)), sizes)
+            d = wp[:, None] - w[theirs][None, :]
+            swaps = np.minimum(d, gap[column][None, :] - d)
+            i, j = np.unravel_index(int(np.argmax(moves)), moves.shape)
+            best = (moves[i, j], qs[j], i, None, wp[i])
+            if swaps.size:
+                a, b = np.unravel_index(int(np.argmax(swaps)), swaps.shape)
+                if swaps[a, b] > best[0]:
+                    best = (swaps[a, b], qs[column[b]], a, int(theirs[b]), d[a, b])
+            if best[0] > 1e-9 * load[p]:
+                break
+        if best is None or best[0] <= 1e-9 * load[p]:
+            stuck[p] = True
+            continue
+        _, q, a, tb, moved = best
+        ta = members[p][a]
+        if tb is None:
+            members[p].pop(a)
+            members[q].append(ta)
+            part[ta] = q
+        else:
+            members[p][a] = tb
+            members[q][members[q].index(tb)] = ta
+            part[ta], part[tb] = q, p
+        load[p] -= moved
+        load[q] += moved
+        # p is lighter now: its neighbours may trade with it again.
+        stuck[max(0, p - 4 * reach):p + 4 * reach + 1] = False
+    return part
+
+
+def partition_tiles(weights, parts):
+    """Part index (tiles_y, tiles_x) int32 of each tile: `parts` groups of about equal
+    total weight (chains of the Hilbert order cut at exact prefixes, then trades).
+
+    Examples
+    --------
+    >>> partition_tiles(np.ones((2, 4)), 2).tolist()
     [[0, 0, 1, 1], [0, 0, 1, 1]]
     """
     weights = np.asarray(weights, dtype=np.float64)
-    owner = np.zeros(weights.shape, dtype=np.int32)
+    tiles_y, tiles_x = weights.shape
+    order = hilbert_order(tiles_y, tiles_x)
     # Every tile weighs a little, so empty regions still split evenly.
-    weights = weights + 1e-9 * max(1.0, weights.sum()) / weights.size
-    stack = [(0, weights.shape[0], 0, weights.shape[1], parts, 0)]
-    while stack:
-        y0, y1, x0, x1, k, first = stack.pop()
-        if k == 1 or (y1 - y0) * (x1 - x0) == 1:
-            owner[y0:y1, x0:x1] = first
-            continue
-        k_low = k // 2
-        block = weights[y0:y1, x0:x1]
-        along_x = (x1 - x0) >= (y1 - y0)
-        profile = block.sum(axis=0 if along_x else 1)
-        cumulative = np.cumsum(profile)
-        target = cumulative[-1] * k_low / k
-        # The cut (a count of columns or rows on the low side) whose work is nearest the target.
-        near = np.searchsorted(cumulative, target)
-        options = [c for c in (near, near + 1) if 1 <= c <= len(profile) - 1] or [1]
-        cut = int(min(options, key=lambda c: abs(cumulative[c - 1] - target)))
-        if along_x:
-            stack += [(y0, y1, x0, x0 + cut, k_low, first), (y0, y1, x0 + cut, x1, k - k_low, first + k_low)]
-        else:
-            stack += [(y0, y0 + cut, x0, x1, k_low, first), (y0 + cut, y1, x0, x1, k - k_low, first + k_low)]
-    return owner
+    w = weights.ravel() + 1e-9 * max(1.0, weights.sum()) / weights.size
+    cuts = balanced_cuts(w[order], parts)
+    part = np.empty(weights.size, dtype=np.int32)
+    part[order] = np.repeat(np.arange(parts, dtype=np.int32), np.diff(cuts))
+    part = trade_tiles(w, part, parts)
+    return part.reshape(weights.shape).astype(np.int32)
 
 
-def best_parts(part_of_tile, own_samples_per_tile, parts):
-    """This rank's TOP_PARTS (part, samples) pairs: the parts holding most of its samples."""
-    per_part = np.bincount(part_of_tile.ravel(), weights=own_samples_per_tile.ravel(), minlength=parts)
-    order = np.argsort(-per_part, kind="stable")[:TOP_PARTS]
-    return [(int(p), float(per_part[p])) for p in order if per_part[p] > 0]
+def best_parts(part_of_tile, own_samples_per_tile, parts, element_tiles=None):
+    """This rank's TOP_PARTS (part, value) pairs: its stage-1 samples in each part plus
+    ELEMENT_SAMPLES per own deferred item overlapping it (`element_tiles`: (item, tile)
+    arrays), for the parts where that is largest."""
+    part_of_tile = np.asarray(part_of_tile).ravel()
+    value = np.bincount(part_of_tile, weights=np.asarray(own_samples_per_tile, dtype=np.float64).ravel(),
+                        minlength=parts)
+    if element_tiles is not None and len(element_tiles[0]):
+        element, tile = element_tiles
+        pairs = np.unique(element.astype(np.int64) * parts + part_of_tile[tile])
+        value = value + ELEMENT_SAMPLES * np.bincount(pairs % parts, minlength=parts)
+    order = np.argsort(-value, kind="stable")[:TOP_PARTS]
+    return [(int(p), float(value[p])) for p in order if value[p] > 0]
 
 
 def relabel_parts(reports, parts):
