@@ -230,7 +230,6 @@ def _base_files(folder):
     }
 
 
-GZIP_EXTENSIONS = (".vtu", ".vtk", ".msh", ".lammpstrj", ".xyz", ".extxyz", ".csv")
 EXTENSIONS = (".vtu", ".vtk", ".msh", ".xdmf", ".exo", ".npy", ".raw", ".npz", ".h5", ".lammpstrj", ".dump",
               ".xyz", ".extxyz", ".csv", ".vtk.gz", ".csv.gz", ".xyz.gz", ".lammpstrj.gz", ".msh.gz", ".vtu.gz")
 RAW_OPTIONS = {"dims": (4, 3, 2), "dtype": "<f4"}
@@ -272,8 +271,8 @@ def load_or_error(path, options):
     is also rendered tiny, which must give a finite image or a HybridVRError."""
     try:
         data = hybridvr.load(path, **options)
-    except MissingDependencyError:
-        pytest.skip("an optional reader dependency is missing")
+    except MissingDependencyError as exc:  # e.g. no netCDF4 for .exo: a clear error too, naming the package
+        return exc
     except HybridVRError as exc:
         assert str(path.name) in str(exc), f"the error does not name the file: {exc}"
         return exc
