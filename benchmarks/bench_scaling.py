@@ -144,7 +144,7 @@ def worker_mpi(spec):
         comm.barrier()
         t0 = time.perf_counter()
         result = hybridvr.render(piece, FIELD, camera=camera, width=width, height=height, samples=spec["samples"],
-                                 comm=comm, threads=1)
+                                 comm=comm, threads=spec["threads"])
         wall = time.perf_counter() - t0
         walls = comm.comm.allgather(wall)
         own = comm.comm.allgather(dict(result.stats["seconds"]) if result is not None else None)
@@ -157,7 +157,7 @@ def worker_mpi(spec):
         result = None
     if comm.rank == 0:
         best = min(runs, key=lambda r: r["seconds"])
-        bu.write_json(spec["result"], {"ok": True, "ranks": comm.size, **best, "runs": runs,
+        bu.write_json(spec["result"], {"ok": True, "ranks": comm.size, "threads": spec["threads"], **best, "runs": runs,
                                        "core_build": bu.core_build(), "peak_rss_mb_rank0": bu.peak_rss_mb()})
     comm.barrier()
 
@@ -193,7 +193,7 @@ def run_mpi(spec, ranks, timeout):
     bu.write_json(spec_file, spec)
     cmd = [MPIEXEC, "-n", str(ranks), sys.executable, str(Path(__file__).resolve()), "--worker", "mpi",
            "--spec", str(spec_file)]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    env = {**os.environ, "OMP_NUM_THREADS": str(spec["threads"])}
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
@@ -223,9 +223,11 @@ def fmt(x, digits=3):
 
 def markdown(report):
     meta = report["meta"]
+    earlier = meta.get("simulated_run")
     lines = [f"hybridvr scaling — {meta['date']} on {meta['machine']}", "",
              f"image {meta['size'][0]}x{meta['size'][1]}, {meta['samples']} samples per ray; "
-             f"core build {meta.get('core_sha', '?')}", "",
+             f"core build {meta.get('core_sha', '?')}"
+             + (f"; SimulatedComm rows from the run of {earlier['date']}" if earlier else ""), "",
              "SimulatedComm (work counters per rank; W1 = stage 1, W3 = post-exchange):", "",
              "| sampler | items | camera | ranks | max W1 | max W3 | mean W3 | post-exchange max/mean "
              "| predicted max/mean | tile bound | efficiency | MB/rank max | MB/rank mean | elements recv max "
@@ -243,10 +245,10 @@ def markdown(report):
             f"| {r['bytes_max'] / 1e6:.1f} | {r['bytes_mean'] / 1e6:.1f} | {r['elements_received_max']:,} "
             f"| {r['wall_seconds']:.0f} |")
     if report.get("mpi"):
-        lines += ["", "MPI on this machine (mpiexec, 1 thread per rank; seconds of the slowest rank's render, "
-                  "stages of rank 0 / the slowest rank):", "",
-                  "| camera | ranks | render s | scene | stage 1 | partition | exchange | stage 3 | collect "
-                  "| post-exchange max/mean | speed-up |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        lines += ["", "MPI on this machine (mpiexec; seconds of the slowest rank's render, stages of rank 0 / "
+                  "the slowest rank; speed-up over 1 rank x 1 thread):", "",
+                  "| camera | ranks x threads | render s | scene | stage 1 | partition | exchange | stage 3 | collect "
+                  "| post-exchange max/mean | speed-up |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in report["mpi"]:
             if not r.get("ok"):
                 lines.append(f"| {r['camera']} | {r['ranks']} | failed: {r.get('error', '?')[:80]} "
@@ -257,7 +259,8 @@ def markdown(report):
             def both(k):
                 return f"{st[k]:.2f} / {slow[k]:.2f}" if r["ranks"] > 1 else f"{st[k]:.2f}"
 
-            lines.append(f"| {r['camera']} | {r['ranks']} | {r['seconds']:.2f} | {both('scene')} | {both('stage1')} "
+            lines.append(f"| {r['camera']} | {r['ranks']} x {r.get('threads', 1)} | {r['seconds']:.2f} "
+                         f"| {both('scene')} | {both('stage1')} "
                          f"| {both('partition')} | {both('exchange')} | {both('stage3')} | {both('collect')} "
                          f"| {r['imbalance']['post_exchange']:.3f} | {fmt(r.get('speedup'), 2)} |")
     return "\n".join(lines)
@@ -287,6 +290,8 @@ def main():
     p.add_argument("--markdown", type=Path, default=DEFAULT_MARKDOWN)
     p.add_argument("--timeout", type=float, default=3600, help="seconds per worker")
     p.add_argument("--table-from", type=Path, help="print the table of an earlier JSON and exit")
+    p.add_argument("--only-mpi", action="store_true",
+                   help="run the MPI part only, keeping the SimulatedComm rows of --json")
     p.add_argument("--worker", choices=["simulate", "mpi"], help=argparse.SUPPRESS)
     p.add_argument("--spec", help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -309,6 +314,11 @@ def main():
             "data": {"raster": f"hybridvr.demo.demo_tets(target_tets={args.tets}, seed={bu.SEED}, jitter={bu.JITTER})",
                      "kernel": f"hybridvr.demo.demo_points({args.points}, seed={bench_points.SEED})"}}
     report = {"meta": meta, "simulated": [], "mpi": []}
+    if args.only_mpi:
+        earlier = json.loads(args.json.read_text())
+        report["simulated"] = earlier["simulated"]
+        meta["simulated_run"] = {k: earlier["meta"].get(k) for k in ("date", "core_sha", "command")}
+        args.samplers = []
     sources = {}
     if "raster" in args.samplers or args.mpi_tets:
         sources["raster"] = {"mesh": str(bu.ensure_mesh(args.cache, args.tets))}
@@ -335,14 +345,15 @@ def main():
         mesh = str(bu.ensure_mesh(args.cache, args.mpi_tets))
         for camera in args.mpi_cameras:
             base = None
-            for ranks in (1, 2):
-                log(f"== mpiexec -n {ranks}, {camera}, {args.mpi_tets} tets, 1 thread per rank")
+            # 1 x 1 is the baseline, 2 x 1 the measurement, 1 x 2 (threads) this machine's ceiling.
+            for ranks, threads in ((1, 1), (2, 1), (1, 2)):
+                log(f"== mpiexec -n {ranks}, {camera}, {args.mpi_tets} tets, {threads} thread(s) per rank")
                 spec = {"mesh": mesh, "sampler": "raster", "camera": camera, "size": [width, height],
-                        "samples": args.samples, "repeat": args.repeat,
-                        "result": str(work / f"mpi_{camera}_{ranks}.json")}
+                        "samples": args.samples, "repeat": args.repeat, "threads": threads,
+                        "result": str(work / f"mpi_{camera}_{ranks}x{threads}.json")}
                 r = run_mpi(spec, ranks, args.timeout)
-                r.update(camera=camera, ranks=ranks, tets=args.mpi_tets)
-                if r.get("ok") and ranks == 1:
+                r.update(camera=camera, ranks=ranks, threads=threads, tets=args.mpi_tets)
+                if r.get("ok") and ranks == 1 and threads == 1:
                     base = r["seconds"]
                 if r.get("ok") and base:
                     r["speedup"] = base / r["seconds"]

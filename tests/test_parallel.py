@@ -97,12 +97,13 @@ def test_partition_balances_work(parts):
     owner = partition.partition_tiles(weights, parts)
     work = np.bincount(owner.ravel(), weights=weights.ravel(), minlength=parts)
     assert owner.shape == weights.shape and set(np.unique(owner)) == set(range(parts))
-    # 400 parts: about 10 tiles each, the heaviest tile 0.65 of a part.
-    assert work.max() / work.mean() < (1.15 if parts == 400 else 1.03)
+    # 400 parts: about 10 tiles each, the heaviest tile 0.67 of a part (measured 1.02).
+    assert work.max() / work.mean() < (1.05 if parts == 400 else 1.03)
 
 
 def test_partition_pieces():
-    # The Hilbert order visits every tile once, each step to a neighbour.
+    # The Hilbert order visits every tile once, each step to a neighbour (on a square of
+    # side 2^k; elsewhere mostly).
     order = partition.hilbert_order(5, 7)
     assert sorted(order) == list(range(35))
     y, x = np.divmod(order, 7)
@@ -122,8 +123,8 @@ def test_partition_pieces():
 
 
 def test_probes_predict_stage3_work():
-    # The probe rays' slice counts (no early termination) match stage 3's samples per
-    # tile; with it they match the fused stage 3's samples per rank.
+    # The partition's predicted work per rank (probe rays' slice counts) matches the
+    # post-exchange work, without early termination and with it (opaque rays stop).
     mesh = tet_mesh(12)
     kw = dict(width=192, height=160, samples=256, large_element_samples=0)  # all in stage 3
     for camera in (hybridvr.Camera.fit(mesh.bounds), hybridvr.Camera.inside(mesh.bounds)):

@@ -34,7 +34,7 @@ TOP_PARTS = 4  # parts each rank reports for the relabelling
 ELEMENT_SAMPLES = 32  # relabelling: a deferred item not sent is worth this many samples
 TOLERANCE = 1.01  # the trading stops once the heaviest part is within this of the mean
 REACH = 3  # parts trade tiles with the parts up to this far along the curve
-MIN_PROBE_RAYS = 16384  # probe rays in a frame, at least, and
+MIN_PROBE_RAYS = 16384  # probe rays in a frame: this many (fewer for few parts), and
 PROBE_RAYS_PER_PART = 32  # at least this many per part
 MAX_PROBE_SPACING = 16  # pixels between probe rays, at most (one tile)
 BATCH = 1 << 20  # (item, probe ray) pairs per numpy batch
@@ -68,9 +68,10 @@ class ProbeGrid:
         self.frame = frame
         w, h = frame.width, frame.height
         spacing = MAX_PROBE_SPACING
-        # Enough rays for every part to get PROBE_RAYS_PER_PART, and MIN_PROBE_RAYS (or
-        # one per 4 x 4 pixels on small images, where a probe costs about a sample).
-        wanted = max(min(MIN_PROBE_RAYS, w * h // 16), PROBE_RAYS_PER_PART * parts)
+        # Enough rays for every part to get PROBE_RAYS_PER_PART, and MIN_PROBE_RAYS (but
+        # no more than 2048 a part, or one per 4 x 4 pixels on small images, where a
+        # probe costs about as much as a sample).
+        wanted = max(min(MIN_PROBE_RAYS, w * h // 16, 2048 * parts), PROBE_RAYS_PER_PART * parts)
         while spacing > 1 and -(-w // spacing) * -(-h // spacing) < wanted:
             spacing //= 2
         self.spacing = spacing
@@ -339,7 +340,7 @@ def _probe_grid(sampler, scene, footprints, grid, out):
     axes = sampler.axes
     lo = np.column_stack([axes[a][ranges[:, 2 * a]] for a in range(3)])
     hi = np.column_stack([axes[a][ranges[:, 2 * a + 1]] for a in range(3)])
-    values, per_node = sampler.fields[scene.opacity_channel]
+    values, _ = sampler.fields[scene.opacity_channel]  # node or cell values: both (i, j, k)-indexed
     eye, right, up, forward = scene.world_basis
     for item, ray in grid.pairs(*grid.ray_spans(footprints)):
         origin = eye + grid.x0[ray, None] * right + grid.y0[ray, None] * up
@@ -507,9 +508,16 @@ def best_parts(part_of_tile, own_samples_per_tile, parts, element_tiles=None):
     value = np.bincount(part_of_tile, weights=np.asarray(own_samples_per_tile, dtype=np.float64).ravel(),
                         minlength=parts)
     if element_tiles is not None and len(element_tiles[0]):
+        # Count each (item, part) once. An item's pairs are contiguous (footprint_tiles);
+        # most items lie in one part, only those on a boundary need sorting.
         element, tile = element_tiles
-        pairs = np.unique(element.astype(np.int64) * parts + part_of_tile[tile])
-        value = value + ELEMENT_SAMPLES * np.bincount(pairs % parts, minlength=parts)
+        part = part_of_tile[tile]
+        starts = np.flatnonzero(np.r_[True, element[1:] != element[:-1]])
+        lo, hi = np.minimum.reduceat(part, starts), np.maximum.reduceat(part, starts)
+        count = np.bincount(lo[lo == hi], minlength=parts)
+        spread = np.repeat(lo != hi, np.diff(np.r_[starts, len(element)]))
+        pairs = np.unique(element[spread].astype(np.int64) * parts + part[spread])
+        value = value + ELEMENT_SAMPLES * (count + np.bincount(pairs % parts, minlength=parts))
     order = np.argsort(-value, kind="stable")[:TOP_PARTS]
     return [(int(p), float(value[p])) for p in order if value[p] > 0]
 
