@@ -9,10 +9,11 @@ cells for the direct path, kernel points for the kernel sampler) and offers:
 - ``footprints()``: screen boxes (n, 7) of the deferred items (for the image partition);
 - ``packet(which)``: deferred items ``which`` as a self-contained message;
 - ``unpack(message)``: the received items of a message (or None);
-- ``stage3(store, own_tiles, received, stats)``: samples own deferred and received
-  items over the rank's own tiles;
-- ``works(received)``: the same items as core stage-3 work, for stage 3 fused with
-  compositing (``_core.composite(..., works=...)``), which skips rays that are done.
+- ``works(received)``: own deferred and received items as core stage-3 work, for
+  stage 3 fused with compositing (``_core.composite(..., works=...)``), which skips
+  rays that are done;
+- ``stage3(store, own_tiles, received, stats)`` (rasterizer only): the same items sampled
+  before compositing, for the nearest rule, which must know what every element wrote.
 
 :class:`hybridvr._scheme.RankFrame` runs these around the exchange, whatever the sampler.
 """
@@ -180,14 +181,6 @@ class GridPiece:
         bricks = [self.deferred] + [None] * (len(grids) - 1)
         return [_core.direct_work(grids, bricks, self.scene.core_frame, self.scene.world_basis)]
 
-    def stage3(self, store, own_tiles, received, stats):
-        s = self.scene
-        grids = [self.grid] + [g for _, brick_grids in received for g in brick_grids]
-        bricks = [self.deferred] + [None] * (len(grids) - 1)
-        core_stats = _core.direct_stage3(store, grids, bricks, s.core_frame, s.world_basis, own_tiles)
-        _count(stats, core_stats, "stage3")
-        return None, {}
-
 
 class KernelPiece:
     """Points or elements, sampled by their kernels (PAPER "Sampler 2"); items are
@@ -251,13 +244,3 @@ class KernelPiece:
         kernel, epsilon, min_radius = self._options()
         work = [(self.points, self.deferred)] + [(points, np.arange(n, dtype=np.int64)) for _, (points, n) in received]
         return [_core.kernel_work(points, frame, items, kernel, epsilon, min_radius) for points, items in work]
-
-    def stage3(self, store, own_tiles, received, stats):
-        frame = self.scene.core_frame
-        kernel, epsilon, min_radius = self._options()
-        work = [(self.points, self.deferred)] + [(points, np.arange(n, dtype=np.int64)) for _, (points, n) in received]
-        for points, items in work:
-            core_stats = _core.kernel_stage3(store, points, frame, items, own_tiles, kernel, epsilon, min_radius)
-            stats["samples_stage3"] += core_stats["samples_written"]
-            stats["kernel_updates"] += core_stats["kernel_updates"]
-        return None, {}

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import numbers
+import os
 import time
 
 import numpy as np
@@ -389,8 +390,6 @@ def available_memory():
 def _ranks_on_node(local_ranks):
     """Ranks sharing this node's memory: the MPI launcher's local size, or the ranks
     this process plays."""
-    import os
-
     for key in ("MPI_LOCALNRANKS", "OMPI_COMM_WORLD_LOCAL_SIZE", "SLURM_NTASKS_PER_NODE"):
         value = os.environ.get(key, "")
         if value.isdigit() and int(value) > 0:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FieldError, InvalidMeshError, InvalidParameterError, ReadError
+from ..points import PointCloud
 
 #: The attribute every data set returned by :func:`hybridvr.io.load` carries.
 NOTES_ATTRIBUTE = "read_notes"
@@ -238,6 +239,19 @@ def content_errors(path, build, *args, **kwargs):
         return build(*args, **kwargs)
     except (InvalidMeshError, InvalidParameterError) as exc:
         raise ReadError(f"{path}: {exc}") from exc
+
+
+def point_cloud(path, positions, columns, specs, notes):
+    """The PointCloud of a text table: every other column a field (text columns as codes,
+    said in `notes`), only the fields `specs` asks for, with its read notes."""
+    fields = {}
+    for name, values in columns.items():
+        if values.dtype.kind == "U":
+            values, labels = coded(values)
+            notes.append(f"text column {name!r} stored as codes 0..{len(labels) - 1} for {', '.join(labels)}")
+        fields[name] = values
+    fields, _ = keep_fields(path, fields, specs)
+    return attach(content_errors(path, PointCloud, positions, fields), notes)
 
 
 def attach(data, notes):

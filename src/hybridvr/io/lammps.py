@@ -45,7 +45,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ReadError
-from ..points import PointCloud
 from . import _common
 
 __all__ = ["read_lammps", "COORDINATES"]
@@ -316,12 +315,5 @@ def _read(source, frame, field):
     if positions is None:
         raise ReadError(f"{path}: line {first_line - 1}: no position columns (x y z, xu yu zu, xs ys zs or "
                         f"xsu ysu zsu) among {' '.join(names)}")
-    fields = {}
-    for name, values in columns.items():
-        if values.dtype.kind == "U":
-            values, labels = _common.coded(values)
-            notes.append(f"text column {name!r} stored as codes 0..{len(labels) - 1} for {', '.join(labels)}")
-        fields[name] = values
-    fields, _ = _common.keep_fields(path, fields, specs)
-    return _common.attach(_common.content_errors(path, PointCloud, positions, fields), notes)
+    return _common.point_cloud(path, positions, columns, specs, notes)
 

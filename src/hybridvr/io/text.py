@@ -189,7 +189,7 @@ def read_xyz(path, *, frame=None, field=None):
     if props is not None:
         names = [n if k == 1 else f"{n}[{c}]" for n, _, k in props for c in range(k)]
         columns = _common.parse_table(path, block, names, first_line=first + 3, rows=count)
-        positions, fields = _extended_fields(path, columns, props, notes, first + 3)
+        positions, columns = _extended_fields(path, columns, props, notes, first + 3)  # numeric already
     else:
         width = len(lines.line(first + 2).split())
         if width < 3:
@@ -200,14 +200,7 @@ def read_xyz(path, *, frame=None, field=None):
         if any(columns[c].dtype.kind == "U" for c in "xyz"):
             raise ReadError(f"{path}: line {first + 3}: the x y z columns (2 to 4) hold text, expected numbers")
         positions = np.stack([columns.pop(c) for c in "xyz"], axis=1)
-        fields = {}
-        for name, values in columns.items():
-            if values.dtype.kind == "U":
-                values, labels = _common.coded(values)
-                notes.append(f"text column {name!r} stored as codes 0..{len(labels) - 1} for {', '.join(labels)}")
-            fields[name] = values
-    fields, _ = _common.keep_fields(path, fields, specs)
-    return _common.attach(_common.content_errors(path, PointCloud, positions, fields), notes)
+    return _common.point_cloud(path, positions, columns, specs, notes)
 
 
 # --------------------------------------------------------------------------------------
