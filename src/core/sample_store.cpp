@@ -89,6 +89,9 @@ std::vector<int64_t> SampleStore::tile_sample_counts() const {
 void SampleStore::extract(const std::vector<int32_t>& tiles, std::vector<int64_t>& runs,
                           std::vector<float>& values, std::vector<Candidate>& candidates) const {
   for (int32_t tile : tiles) {
+    bool any_brick = false;
+    for (int chunk = 0; chunk < chunks_ && !any_brick; ++chunk) any_brick = brick(tile, chunk) != nullptr;
+    if (!any_brick) continue;
     const int tx = tile % tiles_x_, ty = tile / tiles_x_;
     for (int y = 0; y < kTileSize; ++y) {
       const int h = ty * kTileSize + y;
@@ -99,10 +102,14 @@ void SampleStore::extract(const std::vector<int32_t>& tiles, std::vector<int64_t
         int64_t run_start = -1;
         for (int chunk = 0; chunk < chunks_; ++chunk) {
           const float* b = brick(tile, chunk);
+          if (!b) {  // most bricks of a sparse store are never allocated
+            run_start = -1;
+            continue;
+          }
           for (int d = 0; d < kChunkDepth; ++d) {
             const int s = chunk * kChunkDepth + d;
             if (s >= samples_) break;
-            const bool filled = b && !is_empty(b[offset_in_brick(x, y, d)]);
+            const bool filled = !is_empty(b[offset_in_brick(x, y, d)]);
             if (filled) {
               if (run_start < 0) {
                 run_start = int64_t(runs.size());

@@ -90,8 +90,7 @@ class RankFrame:
         whose screen box overlaps its tiles."""
         messages = [None] * size
         self.sent_elements = self._elements_by_owner(owner_of_tile) if size > 1 else {}
-        for q in range(size):
-            tiles = np.flatnonzero(owner_of_tile == q).astype(np.int32)
+        for q, tiles in enumerate(tiles_of_ranks(owner_of_tile, size)):
             if q == self.rank or len(tiles) == 0:
                 continue
             runs, values, cand_ints, cand_floats = self.store.extract(tiles)
@@ -112,12 +111,14 @@ class RankFrame:
         """{rank: indices into self.deferred} of the deferred items whose box overlaps
         that rank's tiles (other ranks only)."""
         element, tile, _ = footprint_tiles(self.footprints, self.store.tiles_x)
-        owner = owner_of_tile[tile]
-        pairs = np.unique(np.stack([owner, element], axis=1), axis=0) if len(element) else np.zeros((0, 2), np.int64)
-        pairs = pairs[pairs[:, 0] != self.rank]
-        ranks, starts = np.unique(pairs[:, 0], return_index=True)
-        groups = np.split(pairs[:, 1], starts[1:])
-        return {int(q): g.astype(np.int64) for q, g in zip(ranks, groups)}
+        owner = owner_of_tile[tile].astype(np.int64)
+        elsewhere = owner != self.rank
+        # One int64 key per (owner, element) pair: a 1-D sort, ordered by owner, then element.
+        keys = np.unique(owner[elsewhere] * max(len(self.deferred), 1) + element[elsewhere])
+        owners, elements = np.divmod(keys, max(len(self.deferred), 1))
+        ranks, starts = np.unique(owners, return_index=True)
+        groups = np.split(elements, starts[1:])
+        return {int(q): g for q, g in zip(ranks, groups)}
 
     def incoming(self, messages):
         """Merges received samples; keeps received items for stage 3."""
@@ -165,8 +166,7 @@ class RankFrame:
         scratch = self.scene.store()
         self.sampler.add_nearest_candidates(scratch, self.deferred[~wrote])
         messages = [None] * size
-        for q in range(size):
-            tiles = np.flatnonzero(owner_of_tile == q).astype(np.int32)
+        for q, tiles in enumerate(tiles_of_ranks(owner_of_tile, size)):
             _, _, cand_ints, cand_floats = scratch.extract(tiles)
             if len(cand_ints):
                 messages[q] = {"runs": np.zeros((0, 3), np.int64), "values": np.zeros(0, np.float32),
@@ -222,6 +222,20 @@ def stage1_threshold(lattice_points, threshold, budget, channels):
     fitting = int(np.searchsorted(cost, budget, side="right"))
     # Items with equal counts go together: stop below the first count that does not fit.
     return int(small[fitting] - 1) if fitting < len(small) else int(threshold)
+
+
+def tiles_of_ranks(owner_of_tile, size):
+    """[int32 tiles of rank q for q in range(size)], in increasing order, from one sort
+    (not one scan of every tile per rank: ranks can be many).
+
+    Examples
+    --------
+    >>> [t.tolist() for t in tiles_of_ranks(np.array([1, 0, 1, 2]), 4)]
+    [[1], [0, 2], [3], []]
+    """
+    order = np.argsort(owner_of_tile, kind="stable").astype(np.int32)
+    bounds = np.searchsorted(owner_of_tile[order], np.arange(size + 1))
+    return [order[bounds[q]:bounds[q + 1]] for q in range(size)]
 
 
 def footprint_tiles(footprints, tiles_x, size=_core.TILE_SIZE):

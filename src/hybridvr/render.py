@@ -13,7 +13,7 @@ import numpy as np
 from . import _core, _validate
 from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
-from ._scheme import STORE_BYTES_PER_SAMPLE, RankFrame, Scene, assemble
+from ._scheme import STORE_BYTES_PER_SAMPLE, RankFrame, Scene, assemble, tiles_of_ranks
 from .camera import MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError
 from .parallel import as_comm, partition
@@ -227,7 +227,8 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
                 rank.stage1(budget)
         with seconds.stage("partition"):
             owner_of_tile = _image_partition(comm, ranks)
-            own_tiles = {rank.rank: np.flatnonzero(owner_of_tile == rank.rank).astype(np.int32) for rank in ranks}
+            tiles_of = tiles_of_ranks(owner_of_tile, comm.size)
+            own_tiles = {rank.rank: tiles_of[rank.rank] for rank in ranks}
         with seconds.stage("exchange"):
             inboxes = comm.alltoallv([rank.outgoing(owner_of_tile, comm.size) for rank in ranks])
             for rank, inbox in zip(ranks, inboxes):
