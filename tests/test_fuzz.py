@@ -83,8 +83,7 @@ def render_or_error(make, **options):
                 def premultiplied(rgba):
                     return np.concatenate([rgba[..., :3] * rgba[..., 3:], rgba[..., 3:]], axis=-1)
                 assert np.abs(premultiplied(parallel.rgba) - premultiplied(result.rgba)).max() <= 1 / 255
-            elif options.get("small_elements") != "nearest":  # raster and direct: byte-identical
-                # (not yet with the nearest rule: see test_known_bug_nearest_rule_with_overlapping_cells)
+            else:  # raster and direct: byte-identical
                 assert parallel.rgba.tobytes() == result.rgba.tobytes(), f"{ranks} ranks give another image"
     return result
 
@@ -464,9 +463,10 @@ def test_unused_nodes_do_not_make_the_image_depend_on_ranks():
     assert hybridvr.render(pieces, comm=SimulatedComm(2), **kw).rgba.tobytes() == serial.rgba.tobytes()
 
 
-@pytest.mark.xfail(strict=True, reason="known bug (found by the fuzzer, not fixed yet): with small_elements="
-                   "'nearest' and overlapping cells, the image depends on the number of ranks")
-def test_known_bug_nearest_rule_with_overlapping_cells():
+def test_nearest_rule_with_overlapping_cells_does_not_depend_on_ranks():
+    # Found by the fuzzer: an element whose samples another element had filled first
+    # counted as sample-less, so it also sent a nearest candidate, depending on the
+    # order of writes (and so on the rank count).
     pts = [[1.26, 2.78, 0.82], [0.18, 0.93, 2.15], [2.34, 1.62, 0.93], [2.75, 2.78, 1.31], [1.23, 1.84, 2.14],
            [1.86, 1.3, 1.33]]
     # cells 0 and 2 are the same tet (opposite orientations)

@@ -298,12 +298,15 @@ void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector
   sample_by_regions(fps, store.tiles_x(), store.tiles_y(), tile_mask, wrote, counts,
                     [&](int64_t i, const PixelRect& rect, SampleCounts& c) {
                       int64_t n = 0;
+                      const int64_t overlaps_before = c.overlaps;
                       dispatch_cell_type(mesh.cell_types[elements[i]], [&](auto shape) {
                         n = rasterize_element<decltype(shape)>(mesh, frame, space, elements[i], fps[i], rect,
                                                                store, c.overlaps);
                       });
                       c.written += n;
-                      return n > 0;
+                      // An element that owns a sample another element filled first still
+                      // "wrote" (the nearest rule must not depend on the order of writes).
+                      return n > 0 || c.overlaps > overlaps_before;
                     });
   stats.samples_written += counts.written;
   stats.overlapping_writes += counts.overlaps;
@@ -325,12 +328,13 @@ class RasterWork : public Stage3Work {
     Footprint fp = footprints[i];
     fp.d0 = d0, fp.d1 = d1;
     int64_t n = 0;
+    const int64_t overlaps_before = counts.overlaps;
     dispatch_cell_type(mesh_.cell_types[elements_[i]], [&](auto shape) {
       n = rasterize_element<decltype(shape)>(mesh_, frame_, space_, elements_[i], fp, rect, store, counts.overlaps,
                                              ray_end);
     });
     counts.written += n;
-    return n > 0;
+    return n > 0 || counts.overlaps > overlaps_before;
   }
 
  private:

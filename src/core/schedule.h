@@ -34,7 +34,7 @@ constexpr int kBinTiles = 8;
 
 /// Calls sample_one(i, rect, counts) for every item i whose footprint fps[i] overlaps a
 /// region, with rect = the footprint clipped to that region; sample_one returns true when
-/// it filled or updated a sample (then wrote[i] is set, if given). Without a tile mask a
+/// it owns a sample, filled now or before by another item (then wrote[i] is set, if given). Without a tile mask a
 /// region is kBinTiles x kBinTiles tiles; with one, only tiles whose mask entry is set
 /// are sampled, one tile per region. Items run front to back in a region (by d0, then
 /// index), so the bricks being written stay in cache.
