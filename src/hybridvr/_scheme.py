@@ -74,6 +74,13 @@ class RankFrame:
         """Screen footprints (n, 7) of the deferred items (only needed with 2+ ranks)."""
         return self.sampler.footprints()
 
+    @functools.cached_property
+    def footprint_tiles(self):
+        """(deferred item, tile) pairs of every tile each deferred item's box overlaps
+        (see footprint_tiles; used by the relabelling and the exchange)."""
+        element, tile, _ = footprint_tiles(self.footprints, self.store.tiles_x)
+        return element, tile
+
     def tile_work(self, grid, out):
         """This rank's share of the image partition's inputs: adds its deferred items'
         probe-ray slice counts and optical depths (hybridvr.parallel.partition.ProbeGrid)
@@ -110,7 +117,7 @@ class RankFrame:
     def _elements_by_owner(self, owner_of_tile):
         """{rank: indices into self.deferred} of the deferred items whose box overlaps
         that rank's tiles (other ranks only)."""
-        element, tile, _ = footprint_tiles(self.footprints, self.store.tiles_x)
+        element, tile = self.footprint_tiles
         owner = owner_of_tile[tile].astype(np.int64)
         elsewhere = owner != self.rank
         # One int64 key per (owner, element) pair: a 1-D sort, ordered by owner, then element.

@@ -463,8 +463,6 @@ def _image_partition(comm, ranks):
     """owner_of_tile (num_tiles,) int32, the same on every rank (hybridvr.parallel.partition):
     predicted work per tile (stage-1 samples + stage-3 samples from probe rays, after early
     termination), cut into balanced parts, relabelled to the ranks holding their data."""
-    from ._scheme import footprint_tiles
-
     store, scene = ranks[0].store, ranks[0].scene
     if comm.size == 1:
         return np.zeros(store.num_tiles, dtype=np.int32)
@@ -483,8 +481,7 @@ def _image_partition(comm, ranks):
     work = samples + grid.predicted_stage3(probes[0], probes[1], scene.early_termination, fused,
                                            misses=probes[2] if overlapping else None)
     part_of_tile = partition.partition_tiles(work.reshape(store.tiles_y, store.tiles_x), comm.size).ravel()
-    reports = comm.allgather([partition.best_parts(part_of_tile, rank.tile_samples, comm.size,
-                                                   footprint_tiles(rank.footprints, store.tiles_x)[:2])
+    reports = comm.allgather([partition.best_parts(part_of_tile, rank.tile_samples, comm.size, rank.footprint_tiles)
                               for rank in ranks])
     rank_of_part = partition.relabel_parts(reports, comm.size)
     owner_of_tile = rank_of_part[part_of_tile].astype(np.int32)
