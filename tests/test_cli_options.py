@@ -630,3 +630,12 @@ def test_help_lists_the_new_options():
                    "--unit-distance", "--dims", "--dtype", "--order", "--spacing", "--origin", "--frame",
                    "--dataset", "--format"):
         assert option in text, option
+
+
+def test_force_allows_more_than_100000_samples(tmp_path, capsys):
+    out = tmp_path / "deep.png"
+    argv = ["demo", "--size", "4x4", "--samples", "100001", "-o", str(out)]
+    assert main(argv) == 2
+    assert "force" in capsys.readouterr().err and not out.exists()
+    assert main([*argv, "--force"]) == 0
+    assert out.exists()

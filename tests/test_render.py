@@ -10,7 +10,8 @@ import pytest
 import hybridvr
 from hybridvr import Camera, TransferFunction, UnstructuredMesh
 from hybridvr.demo import demo_hexes, demo_tets
-from hybridvr.errors import InvalidParameterError
+from hybridvr.errors import InvalidMeshError, InvalidParameterError
+from hybridvr.parallel import SimulatedComm
 
 sys.path.insert(0, os.path.dirname(__file__))
 from _oracle import locate_samples  # noqa: E402
@@ -731,3 +732,22 @@ def test_bad_max_memory(value):
         d = demo_tets(n=3)
         mesh = UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
         hybridvr.render(mesh, width=8, height=8, samples=8, max_memory=value)
+
+
+def test_an_all_degenerate_mesh_is_a_clear_error():
+    flat = hybridvr.UnstructuredMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0.5, 0.5, 0]],
+                                     {"tetra": [[0, 1, 2, 3], [0, 1, 2, 4]]}, point_data={"f": [0.0, 1, 2, 3, 4]})
+    for comm in (None, SimulatedComm(2)):
+        with pytest.raises(InvalidMeshError, match="every one of the 2 cells is degenerate"):
+            hybridvr.render(flat, width=16, height=16, samples=16, comm=comm)
+
+
+def test_more_than_100000_samples_need_force():
+    d = demo_tets(3)
+    mesh = hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+    with pytest.raises(InvalidParameterError, match=r"samples = 100001, .*force=True"):
+        hybridvr.render(mesh, width=2, height=2, samples=100_001)
+    with pytest.raises(InvalidParameterError, match="force = 'yes'"):
+        hybridvr.render(mesh, width=2, height=2, samples=10, force="yes")
+    result = hybridvr.render(mesh, width=2, height=2, samples=100_001, force=True)
+    assert result.stats["samples_stage1"] + result.stats["samples_stage3"] > 0

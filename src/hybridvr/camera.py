@@ -22,6 +22,8 @@ __all__ = ["Camera", "ViewFrame"]
 
 MAX_IMAGE_SIZE = 32768
 MAX_SAMPLES = 100_000
+#: Samples per ray allowed with ``force=True`` (the store's brick table grows with it).
+MAX_FORCED_SAMPLES = 1 << 24
 # |cross(unit direction, unit view_up)| below which no right vector can be formed reliably.
 PARALLEL_TOLERANCE = 1e-12
 # A camera inside the data would get near <= 0, a singular perspective projection.
@@ -389,8 +391,9 @@ class Camera:
                 f"parallel_projection={self.parallel_projection!r}, "
                 f"parallel_scale={self.parallel_scale!r})")
 
-    def frame(self, bounds, width, height, samples):
+    def frame(self, bounds, width, height, samples, *, force=False):
         """The :class:`ViewFrame` rendering `bounds` into ``width x height x samples``.
+        With `force`, `samples` may exceed 100000 (up to 2**24).
 
         Without a `clipping_range`, near/far are the extreme depths of the 8 box
         corners; under perspective near is kept >= ``1e-4 * far`` (camera inside
@@ -413,7 +416,7 @@ class Camera:
         self._validate()
         width = _count(width, "width", MAX_IMAGE_SIZE)
         height = _count(height, "height", MAX_IMAGE_SIZE)
-        samples = _count(samples, "samples", MAX_SAMPLES)
+        samples = _count(samples, "samples", MAX_FORCED_SAMPLES if force else MAX_SAMPLES)
         box = _bounds(bounds)
         forward, right, up = _basis(self.position, self.focal_point, self.view_up)
         perspective = not self.parallel_projection

@@ -41,7 +41,7 @@ READER_OPTIONS = ("dims", "dtype", "order", "spacing", "origin", "frame", "datas
 DEFAULTS = {
     "size": (1024, 1024), "samples": 1000, "camera": "outside", "azimuth": 0.0, "elevation": 0.0, "zoom": 1.0,
     "small_elements": "drop", "large_element_samples": 100, "background": (0.0, 0.0, 0.0), "transparent": False,
-    "no_clobber": False, "stats": False, "sampler": "auto", "kernel": "paper", "legend": False, "scale": "linear",
+    "no_clobber": False, "force": False, "stats": False, "sampler": "auto", "kernel": "paper", "legend": False, "scale": "linear",
 }
 COMMAND_DEFAULTS = {
     "demo": {"kind": "tets", "background": (0.05, 0.05, 0.08), "output": "demo.png"},
@@ -236,7 +236,7 @@ PARSERS = {
     "colormap": _string, "opacity": _opacity, "range": _range, "scale": _choice(*SCALES),
     "unit_distance": _number(float, "a finite number > 0", lambda v: v > 0),
     "background": _background, "crop": _crop, "legend": _boolean, "transparent": _boolean,
-    "no_clobber": _boolean, "stats": _boolean, "max_memory": _max_memory,
+    "no_clobber": _boolean, "force": _boolean, "stats": _boolean, "max_memory": _max_memory,
     "sampler": _choice(*SAMPLER_CHOICES), "kernel": _choice(*KERNEL_CHOICES),
     "small_elements": _choice("nearest", "drop"), "large_element_samples": _number(int),
     "threads": _number(int), "ranks": _number(int), "tets": _number(int), "kind": _choice(*DEMO_KINDS),
@@ -393,6 +393,7 @@ def _add_view_options(p):
     _flag(p, "--transparent", "write an RGBA PNG without background")
     p.add_argument("--no-clobber", action="store_const", const=True, default=None,
                    help="refuse to overwrite an existing output file")
+    _flag(p, "--force", "allow more than 100000 samples per ray")
     p.add_argument("--max-memory", default=None, metavar="BYTES",
                    help="memory budget per rank, e.g. 4GB (default: 80%% of the available memory / ranks per node)")
     _flag(p, "--stats", "print the work counters as JSON")
@@ -932,7 +933,7 @@ def _run(s):
                         small_elements=s.small_elements, large_element_samples=s.large_element_samples,
                         sampler=s.sampler, kernel=s.kernel,
                         background=s.background, threads=s.threads, progress=progress, comm=comm,
-                        max_memory=s.max_memory)
+                        max_memory=s.max_memory, force=s.force)
     if not is_root:
         return
     if s.legend:
@@ -1383,7 +1384,7 @@ def _movie(s):
             transparent=s.transparent, manifest=_movie_manifest(s, cameras), opacity_field=opacity_spec,
             transfer_function=tf, width=width, height=height, samples=s.samples, small_elements=s.small_elements,
             large_element_samples=s.large_element_samples, sampler=s.sampler, kernel=s.kernel,
-            background=s.background, threads=s.threads, max_memory=s.max_memory)
+            background=s.background, threads=s.threads, max_memory=s.max_memory, force=s.force)
     done = sum(rendered)
     print(f"wrote {len(paths)} frames to {s.output_dir} ({width}x{height}; {done} rendered, {len(paths) - done} "
           f"already there; {time.perf_counter() - start:.2f} s)", file=sys.stderr)

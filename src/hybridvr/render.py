@@ -14,7 +14,7 @@ from . import _core, _validate
 from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
 from ._scheme import STORE_BYTES_PER_SAMPLE, RankFrame, Scene, assemble, tiles_of_ranks
-from .camera import MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
+from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError
 from .parallel import as_comm, partition
 from .curvilinear import CurvilinearGrid
@@ -88,7 +88,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
            background_depth=None, large_element_samples=100, small_elements="drop", early_termination=0.995,
            threads=None, progress=None, comm=None, kernel="paper", kernel_epsilon=0.1, kernel_min_radius=None,
-           kernel_boundary_weight=0.5, max_memory=None):
+           kernel_boundary_weight=0.5, max_memory=None, force=False):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
     Parameters
@@ -157,6 +157,9 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         small; when stage 1's samples (an estimate from the items' footprints) would
         not fit half the budget, more items are deferred to stage 3 instead
         (``stats["ranks"][r]["stage1_threshold"]``).
+    force : bool
+        Allow more than 100000 samples per ray (up to 2**24). Off by default, as such
+        counts are usually a typo and cost time and memory in proportion.
     comm : hybridvr.parallel.Comm, optional
         Ranks to render with (default :class:`~hybridvr.parallel.SerialComm`). With
         ``SimulatedComm(P)`` the data set is split into P pieces (``data.split(P)``) or
@@ -179,7 +182,12 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     """
     width = _validate.int_in_range(width, "width", 1, MAX_IMAGE_SIZE)
     height = _validate.int_in_range(height, "height", 1, MAX_IMAGE_SIZE)
-    samples = _validate.int_in_range(samples, "samples", 1, MAX_SAMPLES)
+    if not isinstance(force, (bool, np.bool_)):
+        raise InvalidParameterError(f"force = {force!r}, expected True or False")
+    if not force and isinstance(samples, (int, np.integer)) and MAX_SAMPLES < samples <= MAX_FORCED_SAMPLES:
+        raise InvalidParameterError(f"samples = {samples}, expected 1 <= samples <= {MAX_SAMPLES} "
+                                    "(force=True allows more)")
+    samples = _validate.int_in_range(samples, "samples", 1, MAX_FORCED_SAMPLES if force else MAX_SAMPLES)
     _validate.choice(sampler, "sampler", SAMPLERS)
     _validate.choice(small_elements, "small_elements", SMALL_ELEMENT_RULES)
     large_element_samples = _validate.int_in_range(large_element_samples, "large_element_samples", 0, 2**62)
@@ -259,6 +267,12 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
     fused = not (scene.nearest and piece_sampler.supports_nearest)
     passes = -(-samples // _core.STAGE3_WINDOW) if fused else 1
     stats = _collect_stats(comm, ranks, seconds, passes)
+    nothing = stats["samples_stage1"] + stats["samples_stage3"] + stats["samples_nearest"] == 0
+    if nothing and stats["elements_skipped_degenerate"]:  # the same on every rank (gathered): all raise
+        total = comm.allreduce([piece.num_cells for piece in pieces], "sum")
+        if stats["elements_skipped_degenerate"] >= total:
+            raise InvalidMeshError(f"every one of the {total} cells is degenerate (zero volume: coplanar, "
+                                   "collinear or repeated nodes), so there is nothing to render")
     if rgba is None:
         return None
     return RenderResult(rgba, stats, background=background, background_image=background_image,
@@ -331,7 +345,7 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     counts = comm.allgather([piece.num_cells for piece in pieces])
     first_ids = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     camera = camera if camera is not None else Camera.fit(bounds)
-    frame = camera.frame(bounds, width, height, samples)
+    frame = camera.frame(bounds, width, height, samples, force=True)  # samples checked by render
     tables = tf.tables(ranges[0], ranges[-1])
     unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
     reference = np.asarray(lows, dtype=np.float64)
