@@ -57,11 +57,11 @@ def test_mpi_image_equals_serial(tmp_path, ranks, small_elements, camera):
 def test_exchange_in_many_small_rounds_gives_the_same_image(tmp_path):
     # A tiny round size makes every message travel in many pieces, as one over 2 GiB would.
     out = tmp_path / "image.npy"
-    code, _, err = mpirun(3, out, "drop", -1, "inside", env={"HYBRIDVR_MPI_ROUND_BYTES": "4096"})
+    code, _, err = mpirun(3, out, "drop", -1, "inside", env={"HYBRIDVR_MPI_ROUND_BYTES": "1024"})
     assert code == 0, err
     assert np.load(out).tobytes() == serial_image("drop", "inside").tobytes()
     stats = json.loads(Path(str(out) + ".json").read_text())
-    assert stats["bytes_sent"] > 3 * 4096  # more than one round
+    assert stats["bytes_sent"] > 3 * 1024  # more than one round
 
 
 def test_a_failing_rank_ends_the_job_with_its_message(tmp_path):

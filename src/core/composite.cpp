@@ -76,7 +76,7 @@ TileCompositor::TileCompositor(const SampleStore& store, const Frame& frame, con
                                const std::vector<double>& tau)
     : store_(store), frame_(frame), o_(options), tau_(tau) {}
 
-void TileCompositor::begin(int tile) {
+void TileCompositor::begin(int tile, unsigned quarters) {
   tile_ = tile;
   tx0_ = (tile % store_.tiles_x()) * kTileSize, ty0_ = (tile / store_.tiles_x()) * kTileSize;
   active_ = 0;
@@ -84,7 +84,7 @@ void TileCompositor::begin(int tile) {
     for (int x = 0; x < kTileSize; ++x) {
       const int p = y * kTileSize + x, w = tx0_ + x, h = ty0_ + y;
       color_[p][0] = color_[p][1] = color_[p][2] = alpha_[p] = 0.0f;
-      const bool on_image = w < frame_.width && h < frame_.height;
+      const bool on_image = w < frame_.width && h < frame_.height && (quarters & quarter_bit(x, y));
       done_[p] = !on_image;
       last_slice_[p] = ray_end_[p] = 0;
       if (!on_image) continue;

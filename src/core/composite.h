@@ -40,6 +40,10 @@ struct CompositeStats {
 };
 
 constexpr int kTilePixels = kTileSize * kTileSize;
+constexpr unsigned kAllQuarters = 0xF;
+
+/// The bit of the quarter holding pixel (x, y) of a tile.
+inline unsigned quarter_bit(int x, int y) { return 1u << (2 * (y >= kQuarterSize) + (x >= kQuarterSize)); }
 
 /// Optical depth per unit distance, -ln(1 - a), at each opacity table entry (inf where
 /// a = 1): interpolating it instead of a lets one exp give the corrected opacity.
@@ -52,7 +56,10 @@ class TileCompositor {
  public:
   TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
                  const std::vector<double>& tau);
-  void begin(int tile);
+  /// Starts `tile`. `quarters` (bit 2 * (y >= kTileSize / 2) + (x >= kTileSize / 2) per
+  /// 8 x 8 pixel quarter) says which pixels this rank composites; the others are left 0
+  /// and never sampled (their ray_end is 0), as another rank owns them.
+  void begin(int tile, unsigned quarters = kAllQuarters);
   /// Composites the store's samples of slices [s_begin, s_end) of the current tile.
   void add_slices(int s_begin, int s_end);
   bool finished() const { return active_ == 0; }

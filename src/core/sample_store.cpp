@@ -75,14 +75,24 @@ int64_t SampleStore::count_samples() const {
   return n;
 }
 
-std::vector<int64_t> SampleStore::tile_sample_counts() const {
-  std::vector<int64_t> counts(num_tiles(), 0);
-  for (int tile = 0; tile < num_tiles(); ++tile)
+std::vector<int64_t> SampleStore::tile_sample_counts(int unit) const {
+  if (unit < 1 || kTileSize % unit != 0) throw std::invalid_argument("tile_sample_counts: unit must divide the tile size");
+  const int per_tile = kTileSize / unit;
+  const int units_x = (width_ + unit - 1) / unit, units_y = (height_ + unit - 1) / unit;
+  std::vector<int64_t> counts(int64_t(units_x) * units_y, 0);
+  for (int tile = 0; tile < num_tiles(); ++tile) {
+    const int ux0 = (tile % tiles_x_) * per_tile, uy0 = (tile / tiles_x_) * per_tile;
     for (int chunk = 0; chunk < chunks_; ++chunk) {
       const float* b = brick(tile, chunk);
       if (!b) continue;
-      for (int i = 0; i < kBrickSamples; ++i) counts[tile] += !is_empty(b[i]);
+      for (int i = 0; i < kBrickSamples; ++i) {
+        if (is_empty(b[i])) continue;
+        const int x = i % kTileSize, y = (i / kTileSize) % kTileSize;  // [slice][y][x]
+        // Samples only exist on the image, so the unit is inside the unit grid.
+        ++counts[int64_t(uy0 + y / unit) * units_x + ux0 + x / unit];
+      }
     }
+  }
   return counts;
 }
 

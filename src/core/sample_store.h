@@ -27,6 +27,7 @@
 namespace hybridvr {
 
 constexpr int kTileSize = 16;     // pixels per tile side
+constexpr int kQuarterSize = kTileSize / 2;  // the image partition's finest unit: a quarter tile
 constexpr int kChunkDepth = 16;   // slices per brick
 constexpr int kBrickSamples = kTileSize * kTileSize * kChunkDepth;
 /// Most channels a store holds: two fields, plus the weight total in additive mode.
@@ -103,7 +104,9 @@ class SampleStore {
   int64_t peak_bytes() const { return peak_bytes_.load(); }
   int64_t count_samples() const;
   /// Samples written in each tile (the image partition's histogram).
-  std::vector<int64_t> tile_sample_counts() const;
+  /// Samples per unit x unit pixel block (unit divides kTileSize), row-major over the
+  /// blocks of the image: per tile with unit = kTileSize.
+  std::vector<int64_t> tile_sample_counts(int unit = kTileSize) const;
   int64_t overlapping_writes() const { return overlapping_writes_.load(); }
   void add_overlapping_writes(int64_t n) { overlapping_writes_ += n; }
 

@@ -17,12 +17,18 @@ struct ItemRef {
 }  // namespace
 
 void stage3_composite(const std::vector<const Stage3Work*>& works, const std::vector<int32_t>& own_tiles,
-                      const Frame& frame, const CompositeOptions& options, SampleStore& store, float* rgba,
-                      Stage3Stats& stats) {
+                      const std::vector<uint8_t>* own_quarters, const Frame& frame, const CompositeOptions& options,
+                      SampleStore& store, float* rgba, Stage3Stats& stats) {
   const int num_tiles = store.num_tiles(), tiles_x = store.tiles_x();
   std::vector<int32_t> slot_of_tile(num_tiles, -1), tiles;
-  for (int32_t t : own_tiles)
-    if (t >= 0 && t < num_tiles && slot_of_tile[t] < 0) slot_of_tile[t] = int32_t(tiles.size()), tiles.push_back(t);
+  std::vector<unsigned> quarters;
+  for (size_t k = 0; k < own_tiles.size(); ++k) {
+    const int32_t t = own_tiles[k];
+    const unsigned mask = own_quarters ? (*own_quarters)[k] & kAllQuarters : kAllQuarters;
+    if (t < 0 || t >= num_tiles || !mask) continue;
+    if (slot_of_tile[t] < 0) slot_of_tile[t] = int32_t(tiles.size()), tiles.push_back(t), quarters.push_back(0);
+    quarters[slot_of_tile[t]] |= mask;
+  }
   const int64_t n = int64_t(tiles.size());
 
   // Bin every (work, item) to the own tiles its footprint overlaps.
@@ -55,8 +61,20 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
       const int da = footprint(a).d0, db = footprint(b).d0;
       return da != db ? da < db : (a.work != b.work ? a.work < b.work : a.item < b.item);
     });
+    // The pixel rectangles this rank samples: the tile, or its own quarters.
+    PixelRect parts[4];
+    int num_parts = 0;
+    if (quarters[slot] == kAllQuarters) {
+      parts[num_parts++] = PixelRect{tx0, tx0 + kTileSize - 1, ty0, ty0 + kTileSize - 1};
+    } else {
+      for (int q = 0; q < 4; ++q)
+        if (quarters[slot] & (1u << q)) {
+          const int x0 = tx0 + (q & 1) * kQuarterSize, y0 = ty0 + (q >> 1) * kQuarterSize;
+          parts[num_parts++] = PixelRect{x0, x0 + kQuarterSize - 1, y0, y0 + kQuarterSize - 1};
+        }
+    }
     TileCompositor compositor(store, frame, options, tau);
-    compositor.begin(tile);
+    compositor.begin(tile, quarters[slot]);
     SampleCounts counts;
     std::vector<ItemRef> active;
     auto next = first;
@@ -70,10 +88,14 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
       size_t kept = 0;
       for (const ItemRef& r : active) {
         const Footprint& fp = footprint(r);
-        const PixelRect rect{std::max(fp.x0, tx0), std::min(fp.x1, tx0 + kTileSize - 1), std::max(fp.y0, ty0),
-                             std::min(fp.y1, ty0 + kTileSize - 1)};
-        works[r.work]->sample(r.item, rect, std::max(fp.d0, w0), std::min(fp.d1, w1), compositor.ray_end(), store,
-                              counts);
+        for (int k = 0; k < num_parts; ++k) {
+          const PixelRect& part = parts[k];
+          const PixelRect rect{std::max(fp.x0, part.x0), std::min(fp.x1, part.x1), std::max(fp.y0, part.y0),
+                               std::min(fp.y1, part.y1)};
+          if (rect.x0 > rect.x1 || rect.y0 > rect.y1) continue;
+          works[r.work]->sample(r.item, rect, std::max(fp.d0, w0), std::min(fp.d1, w1), compositor.ray_end(), store,
+                                counts);
+        }
         if (fp.d1 > w1) active[kept++] = r;
       }
       active.resize(kept);

@@ -42,8 +42,10 @@ struct Stage3Stats {
 };
 
 /// Samples and composites `works` over `own_tiles` (pixels of other tiles untouched).
+/// With `own_quarters` (one mask per own tile, see TileCompositor::begin) only those
+/// quarters of a tile are sampled and composited: a heavy tile can be shared by ranks.
 void stage3_composite(const std::vector<const Stage3Work*>& works, const std::vector<int32_t>& own_tiles,
-                      const Frame& frame, const CompositeOptions& options, SampleStore& store, float* rgba,
-                      Stage3Stats& stats);
+                      const std::vector<uint8_t>* own_quarters, const Frame& frame, const CompositeOptions& options,
+                      SampleStore& store, float* rgba, Stage3Stats& stats);
 
 }  // namespace hybridvr

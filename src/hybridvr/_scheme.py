@@ -44,6 +44,56 @@ class Scene:
         return _core.SampleStore(f.width, f.height, f.samples, len(self.field_specs))
 
 
+class ImageUnits:
+    """The blocks of pixels the image partition hands out: tiles (the sample store's
+    TILE_SIZE x TILE_SIZE), or quarter tiles when there are too few tiles per rank for
+    a balanced partition (a heavy tile is then shared by up to four ranks; every ray is
+    still sampled and composited by one rank, so the picture is the same).
+
+    Examples
+    --------
+    >>> units = ImageUnits(40, 20, quarters=True)
+    >>> units.size, units.units_x, units.units_y, units.num_units
+    (8, 5, 3, 15)
+    >>> tiles, masks = units.tiles_with_masks(np.array([0, 1, 5, 2]))
+    >>> tiles.tolist(), masks.tolist()
+    ([0, 1], [7, 1])
+    """
+
+    def __init__(self, width, height, quarters=False):
+        self.width, self.height = width, height
+        self.quarters = bool(quarters)
+        self.size = int(_core.QUARTER_SIZE if quarters else _core.TILE_SIZE)
+        self.units_x, self.units_y = -(-width // self.size), -(-height // self.size)
+        self.num_units = self.units_x * self.units_y
+        self.tiles_x = -(-width // _core.TILE_SIZE)
+
+    def tiles_with_masks(self, units):
+        """The store tiles holding `units` (sorted, int32) and per tile the uint8 mask of
+        its quarters among them (15: all, as for whole tiles)."""
+        units = np.asarray(units, dtype=np.int64)
+        if not self.quarters:
+            return np.unique(units).astype(np.int32), np.full(len(np.unique(units)), 15, np.uint8)
+        uy, ux = np.divmod(units, self.units_x)
+        tile = (uy // 2) * self.tiles_x + ux // 2
+        bit = np.left_shift(1, 2 * (uy % 2) + ux % 2)
+        tiles, inverse = np.unique(tile, return_inverse=True)
+        masks = np.zeros(len(tiles), np.int64)
+        np.bitwise_or.at(masks, inverse, bit)
+        return tiles.astype(np.int32), masks.astype(np.uint8)
+
+    def unit_of_pixel(self, pixel):
+        h, w = np.divmod(np.asarray(pixel, dtype=np.int64), self.width)
+        return (h // self.size) * self.units_x + w // self.size
+
+
+def _keep_runs(runs, values, channels, keep):
+    """The runs (R, 3) with keep[r] and their values (count x channels floats each)."""
+    if keep.all():
+        return runs, values
+    return runs[keep], values[np.repeat(keep, runs[:, 2] * channels)]
+
+
 class RankFrame:
     """One rank: its piece (sampled by the piece's sampler, see hybridvr._pieces), its
     sample store and its counters."""
@@ -74,34 +124,47 @@ class RankFrame:
         """Screen footprints (n, 7) of the deferred items (only needed with 2+ ranks)."""
         return self.sampler.footprints()
 
+    units = None  # ImageUnits of the image partition (set before it is made)
+
     @functools.cached_property
-    def footprint_tiles(self):
-        """(deferred item, tile) pairs of every tile each deferred item's box overlaps
-        (see footprint_tiles; used by the relabelling and the exchange)."""
-        element, tile, _ = footprint_tiles(self.footprints, self.store.tiles_x)
-        return element, tile
+    def footprint_units(self):
+        """(deferred item, unit) pairs of every image unit each deferred item's box
+        overlaps (see footprint_tiles; used by the relabelling and the exchange)."""
+        element, unit, _ = footprint_tiles(self.footprints, self.units.units_x, self.units.size)
+        return element, unit
 
     def tile_work(self, grid, out):
         """This rank's share of the image partition's inputs: adds its deferred items'
         probe-ray slice counts and optical depths (hybridvr.parallel.partition.ProbeGrid)
-        into `out`, and returns its stage-1 samples per tile (num_tiles,)."""
+        into `out`, and returns its stage-1 samples per image unit (num_units,)."""
         from .parallel import partition
 
-        self.tile_samples = self.store.tile_sample_counts()
+        self.unit_samples = self.store.tile_sample_counts(self.units.size)
         partition.probe_items(self.sampler, self.scene, self.footprints, grid, out)
-        return self.tile_samples
+        return self.unit_samples
 
     # --- stage 2: the exchange -----------------------------------------------------------
-    def outgoing(self, owner_of_tile, size):
-        """Messages to every rank: the samples of its tiles, and the deferred items
-        whose screen box overlaps its tiles."""
+    def outgoing(self, owner_of_unit, size):
+        """Messages to every rank: the samples of its image units, and the deferred
+        items whose screen box overlaps its units."""
         messages = [None] * size
-        self.sent_elements = self._elements_by_owner(owner_of_tile) if size > 1 else {}
-        for q, tiles in enumerate(tiles_of_ranks(owner_of_tile, size)):
-            if q == self.rank or len(tiles) == 0:
+        self.sent_elements = self._elements_by_owner(owner_of_unit) if size > 1 else {}
+        units_of = tiles_of_ranks(owner_of_unit, size)
+        own_tiles, _ = self.units.tiles_with_masks(units_of[self.rank])
+        shared_tiles = []
+        for q, units in enumerate(units_of):
+            if q == self.rank or len(units) == 0:
                 continue
+            tiles, masks = self.units.tiles_with_masks(units)
             runs, values, cand_ints, cand_floats = self.store.extract(tiles)
-            self.store.release(tiles)
+            if self.units.quarters and not (masks == 15).all():  # tiles shared by ranks: q's pixels only
+                runs, values = _keep_runs(runs, values, self.store.channels,
+                                          owner_of_unit[self.units.unit_of_pixel(runs[:, 0])] == q)
+                keep = owner_of_unit[self.units.unit_of_pixel(cand_ints[:, 0])] == q
+                cand_ints, cand_floats = cand_ints[keep], cand_floats[keep]
+            # Tiles wholly q's are done with; shared ones may hold other ranks' pixels too.
+            self.store.release(tiles[masks == 15])
+            shared_tiles.append(tiles[masks != 15])
             message = {}
             if len(runs) or len(cand_ints):
                 message.update(runs=runs, values=values, cand_ints=cand_ints, cand_floats=cand_floats)
@@ -112,13 +175,15 @@ class RankFrame:
                 self.stats["elements_sent"] += len(elements)
             messages[q] = message or None
             self.stats["bytes_sent"] += message_bytes(messages[q])
+        if shared_tiles:
+            self.store.release(np.setdiff1d(np.concatenate(shared_tiles), own_tiles).astype(np.int32))
         return messages
 
-    def _elements_by_owner(self, owner_of_tile):
+    def _elements_by_owner(self, owner_of_unit):
         """{rank: indices into self.deferred} of the deferred items whose box overlaps
-        that rank's tiles (other ranks only)."""
-        element, tile = self.footprint_tiles
-        owner = owner_of_tile[tile].astype(np.int64)
+        that rank's image units (other ranks only)."""
+        element, unit = self.footprint_units
+        owner = owner_of_unit[unit].astype(np.int64)
         elsewhere = owner != self.rank
         # One int64 key per (owner, element) pair: a 1-D sort, ordered by owner, then element.
         keys = np.unique(owner[elsewhere] * max(len(self.deferred), 1) + element[elsewhere])
@@ -143,17 +208,20 @@ class RankFrame:
                 self.stats["elements_received"] += len(items) if isinstance(items, list) else items[1]
 
     # --- stage 3 -------------------------------------------------------------------------
-    def _count_kept(self, own_tiles):
-        # Stage-1 samples that stayed here: those in own tiles (counted before the
+    def _count_kept(self, own_units):
+        # Stage-1 samples that stayed here: those in own units (counted before the
         # exchange when there was one), without rescanning the store.
-        tile_samples = getattr(self, "tile_samples", None)
-        self.samples_kept = int(tile_samples[own_tiles].sum()) if tile_samples is not None \
+        unit_samples = getattr(self, "unit_samples", None)
+        self.samples_kept = int(unit_samples[own_units].sum()) if unit_samples is not None \
             else self.stats["samples_stage1"]
 
-    def stage3_and_composite(self, own_tiles):
-        """Stage 3 fused with compositing (see composite): the blocks of own tiles."""
-        self._count_kept(own_tiles)
-        return self.composite(own_tiles, works=self.sampler.works(getattr(self, "received", [])))
+    def stage3_and_composite(self, own_units):
+        """Stage 3 fused with compositing (see composite): (own units, their pixel blocks)."""
+        self._count_kept(own_units)
+        units = self.units or ImageUnits(self.store.width, self.store.height)
+        tiles, masks = units.tiles_with_masks(own_units)
+        return self.composite(tiles, works=self.sampler.works(getattr(self, "received", [])),
+                              quarters=masks if units.quarters else None, blocks_of=(own_units, units))
 
     def stage3(self, own_tiles):
         """Samples own and received deferred items over this rank's tiles; returns the
@@ -186,9 +254,11 @@ class RankFrame:
                 self.store.merge(message["runs"], message["values"], message["cand_ints"], message["cand_floats"])
 
     # --- composite ---------------------------------------------------------------------
-    def composite(self, own_tiles, works=None):
+    def composite(self, own_tiles, works=None, quarters=None, blocks_of=None):
         """Composites this rank's tiles; returns (tiles, their pixel blocks, TILE_SIZE^2 x 4 each).
-        With `works` (stage 3 fused with compositing), samples them on the way."""
+        With `works` (stage 3 fused with compositing), samples them on the way, over
+        only the `quarters` (a mask per tile) of tiles shared with other ranks. With
+        `blocks_of` = (units, ImageUnits), returns (units, their blocks) instead."""
         s = self.scene
         self.stats["samples_nearest"] += self.store.resolve_candidates()
         kernel = {} if s.kernel is None else dict(
@@ -196,13 +266,16 @@ class RankFrame:
         rgba, stats = _core.composite(
             self.store, s.core_frame, s.tables.color_table, s.tables.color_domain, s.tables.opacity_table,
             s.tables.opacity_domain, 0, s.opacity_channel, s.unit_distance, s.early_termination,
-            s.background_depth, own_tiles, works=works, **kernel)
+            s.background_depth, own_tiles, works=works, quarters=quarters, **kernel)
         self.stats["samples_stage3"] += stats["samples_written"]
         self.stats["samples_overlapping"] += stats["overlapping_writes"]
         self.stats["kernel_updates"] += stats["kernel_updates"]
         self.stats["samples_nan"] += stats["samples_nan"]
         self.stats["samples_composited"] += stats["samples_composited"]
         self.stats["sample_store_peak_bytes"] = self.store.peak_bytes
+        if blocks_of is not None:
+            units, layout = blocks_of
+            return units, tile_blocks(rgba, units, layout.units_x, layout.size)
         return own_tiles, tile_blocks(rgba, own_tiles, self.store.tiles_x)
 
 

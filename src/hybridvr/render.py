@@ -13,7 +13,7 @@ import numpy as np
 from . import _core, _validate
 from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
-from ._scheme import STORE_BYTES_PER_SAMPLE, RankFrame, Scene, assemble, tiles_of_ranks
+from ._scheme import STORE_BYTES_PER_SAMPLE, ImageUnits, RankFrame, Scene, assemble, tiles_of_ranks
 from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError
 from .parallel import as_comm, partition
@@ -233,15 +233,20 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
             budget = _stage1_budget(max_memory, len(ranks), width, height, samples, ranks[0].store.channels)
             for rank in ranks:
                 rank.stage1(budget)
+        fused = not (scene.nearest and piece_sampler.supports_nearest)
         with seconds.stage("partition"):
-            owner_of_tile = _image_partition(comm, ranks)
-            tiles_of = tiles_of_ranks(owner_of_tile, comm.size)
-            own_tiles = {rank.rank: tiles_of[rank.rank] for rank in ranks}
+            units = image_units(width, height, comm.size, fused)
+            for rank in ranks:
+                rank.units = units
+            owner_of_unit = _image_partition(comm, ranks, units)
+            units_of = tiles_of_ranks(owner_of_unit, comm.size)
+            own_units = {rank.rank: units_of[rank.rank] for rank in ranks}
         with seconds.stage("exchange"):
-            inboxes = comm.alltoallv([rank.outgoing(owner_of_tile, comm.size) for rank in ranks])
+            inboxes = comm.alltoallv([rank.outgoing(owner_of_unit, comm.size) for rank in ranks])
             for rank, inbox in zip(ranks, inboxes):
                 rank.incoming(inbox)
-        if scene.nearest and piece_sampler.supports_nearest:
+        if not fused:  # the nearest rule: whole tiles (image_units), sampled, then composited
+            own_tiles, owner_of_tile = own_units, owner_of_unit
             with seconds.stage("stage3"):
                 replies = [rank.stage3(own_tiles[rank.rank]) for rank in ranks]
                 # A deferred element can still contain no sample (a sliver with a big box):
@@ -258,13 +263,12 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
             # Stage 3 fused with compositing: depth window by window, rays that are
             # done are not sampled further (the seconds go to "stage3").
             with seconds.stage("stage3"):
-                blocks = [rank.stage3_and_composite(own_tiles[rank.rank]) for rank in ranks]
+                blocks = [rank.stage3_and_composite(own_units[rank.rank]) for rank in ranks]
         with seconds.stage("collect"):
             gathered = comm.gather(blocks, root=0)
-            rgba = assemble(gathered, height, width, ranks[0].store.tiles_x) if comm.is_root() else None
+            rgba = assemble(gathered, height, width, units.units_x, units.size) if comm.is_root() else None
 
     # Stage 3 fused with compositing goes through the store in depth windows (passes).
-    fused = not (scene.nearest and piece_sampler.supports_nearest)
     passes = -(-samples // _core.STAGE3_WINDOW) if fused else 1
     stats = _collect_stats(comm, ranks, seconds, passes)
     nothing = stats["samples_stage1"] + stats["samples_stage3"] + stats["samples_nearest"] == 0
@@ -473,36 +477,51 @@ def _default_point_radius(comm, pieces, first_ids):
     return pieces[0].radius_factor * mean
 
 
-def _image_partition(comm, ranks):
-    """owner_of_tile (num_tiles,) int32, the same on every rank (hybridvr.parallel.partition):
-    predicted work per tile (stage-1 samples + stage-3 samples from probe rays, after early
-    termination), cut into balanced parts, relabelled to the ranks holding their data."""
-    store, scene = ranks[0].store, ranks[0].scene
+#: Below this many tiles per rank the image partition hands out quarter tiles.
+QUARTERS_BELOW_TILES_PER_RANK = 32
+
+
+def image_units(width, height, ranks, fused):
+    """The ImageUnits the image partition hands out: quarter tiles when there are fewer
+    than QUARTERS_BELOW_TILES_PER_RANK tiles per rank (a single heavy tile would bound
+    the balance), else tiles. The nearest rule (not `fused`) needs whole tiles. The
+    picture does not depend on the choice."""
+    tiles = -(-width // _core.TILE_SIZE) * -(-height // _core.TILE_SIZE)
+    return ImageUnits(width, height, quarters=fused and ranks > 1 and tiles < QUARTERS_BELOW_TILES_PER_RANK * ranks)
+
+
+def _image_partition(comm, ranks, units):
+    """owner_of_unit (units.num_units,) int32, the same on every rank
+    (hybridvr.parallel.partition): predicted work per image unit (stage-1 samples +
+    stage-3 samples from probe rays, after early termination), cut into balanced parts,
+    relabelled to the ranks holding their data."""
+    scene = ranks[0].scene
     if comm.size == 1:
-        return np.zeros(store.num_tiles, dtype=np.int32)
+        return np.zeros(units.num_units, dtype=np.int32)
     overlapping = scene.kernel is not None  # kernel spheres overlap; elements and bricks do not
-    grid = partition.ProbeGrid(scene.frame, comm.size, scene.background_depth, overlapping=overlapping)
+    grid = partition.ProbeGrid(scene.frame, comm.size, scene.background_depth, overlapping=overlapping,
+                               unit=units.size)
     # One dense vector per process, not per rank: the ranks this process plays add into
     # it as they go (SimulatedComm plays hundreds), then one allreduce sums the processes.
     probes = np.zeros((3 if overlapping else 2, grid.size))
-    samples = np.zeros(store.num_tiles)
+    samples = np.zeros(units.num_units)
     for rank in ranks:
         samples += rank.tile_work(grid, probes)
     # The process's sum stands for its last rank's contribution, zeros for the others.
     total = comm.allreduce([0] * (len(ranks) - 1) + [np.concatenate([samples, probes.ravel()])], "sum")
-    samples, probes = total[:store.num_tiles], total[store.num_tiles:].reshape(len(probes), grid.size)
+    samples, probes = total[:units.num_units], total[units.num_units:].reshape(len(probes), grid.size)
     fused = not (scene.nearest and scene.piece_sampler.supports_nearest)
     work = samples + grid.predicted_stage3(probes[0], probes[1], scene.early_termination, fused,
                                            misses=probes[2] if overlapping else None)
-    part_of_tile = partition.partition_tiles(work.reshape(store.tiles_y, store.tiles_x), comm.size).ravel()
-    reports = comm.allgather([partition.best_parts(part_of_tile, rank.tile_samples, comm.size, rank.footprint_tiles)
+    part_of_unit = partition.partition_tiles(work.reshape(units.units_y, units.units_x), comm.size).ravel()
+    reports = comm.allgather([partition.best_parts(part_of_unit, rank.unit_samples, comm.size, rank.footprint_units)
                               for rank in ranks])
     rank_of_part = partition.relabel_parts(reports, comm.size)
-    owner_of_tile = rank_of_part[part_of_tile].astype(np.int32)
-    predicted = np.bincount(owner_of_tile, weights=work, minlength=comm.size)
+    owner_of_unit = rank_of_part[part_of_unit].astype(np.int32)
+    predicted = np.bincount(owner_of_unit, weights=work, minlength=comm.size)
     for rank in ranks:
         rank.predicted_work = float(predicted[rank.rank])
-    return owner_of_tile
+    return owner_of_unit
 
 
 SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",

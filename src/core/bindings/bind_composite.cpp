@@ -51,7 +51,8 @@ nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, co
                           std::optional<CArray<double, nb::ndim<2>>> background_depth,
                           std::optional<CArray<int32_t, nb::ndim<1>>> tiles, int weight_channel, double fade_weight,
                           const std::vector<double>& value_offsets,
-                          std::optional<std::vector<const Stage3Work*>> works) {
+                          std::optional<std::vector<const Stage3Work*>> works,
+                          std::optional<CArray<uint8_t, nb::ndim<1>>> quarters) {
   const SampleStore& store = store_arg;
   SampleStore* writable = &store_arg;
   const Frame frame = frame_from_dict(frame_dict);
@@ -76,6 +77,12 @@ nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, co
   if (tiles) tile_list.assign(tiles->data(), tiles->data() + tiles->size());
   for (int32_t t : tile_list)
     if (t < 0 || t >= store.num_tiles()) throw std::invalid_argument("composite: tile index out of range");
+  std::vector<uint8_t> quarter_list;
+  if (quarters) {
+    if (!works || !tiles || quarters->size() != tile_list.size())
+      throw std::invalid_argument("composite: quarters needs works and one mask per tile of `tiles`");
+    quarter_list.assign(quarters->data(), quarters->data() + quarters->size());
+  }
   std::vector<float> rgba(size_t(frame.width) * frame.height * 4, 0.0f);
   CompositeStats stats;
   Stage3Stats stage3;
@@ -85,7 +92,7 @@ nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, co
       for (int t = 0; t < store.num_tiles(); ++t) tile_list[t] = t;
     }
     run_cancellable([&] {
-      stage3_composite(*works, tile_list, frame, o, *writable, rgba.data(), stage3);
+      stage3_composite(*works, tile_list, quarters ? &quarter_list : nullptr, frame, o, *writable, rgba.data(), stage3);
       return 0;
     });
     stats = stage3.composite;
@@ -117,12 +124,14 @@ void bind_composite(nb::module_& m) {
         nb::arg("background_depth").none() = nb::none(), nb::arg("tiles").none() = nb::none(), nb::kw_only(),
         nb::arg("weight_channel") = -1, nb::arg("fade_weight") = 0.0,
         nb::arg("value_offsets") = std::vector<double>(), nb::arg("works").none() = nb::none(),
+        nb::arg("quarters").none() = nb::none(),
         "Classifies and composites front to back; returns (rgba (H, W, 4) float32, stats). For a kernel "
         "(additive) store pass weight_channel (its last channel, sum(w)), value_offsets (one per value channel, "
         "added back after dividing by sum(w)) and fade_weight (kernel_boundary_weight x w(0); 0: no fade). With "
         "`works` (from raster_work, direct_work, kernel_work) this is stage 3 fused with compositing: the works are "
         "sampled over `tiles` window by window in depth, rays that are done are not sampled further, and each "
-        "window's bricks are freed once composited.");
+        "window's bricks are freed once composited. `quarters` (uint8, one mask per tile, bit 2 * (y >= 8) + (x >= 8)) "
+        "limits a tile to the quarters this rank owns; the other pixels stay 0.");
 }
 
 }  // namespace hybridvr::bindings

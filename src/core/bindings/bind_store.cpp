@@ -91,11 +91,13 @@ void bind_store(nb::module_& m) {
       .def_prop_ro("num_candidates", [](const SampleStore& s) { return int64_t(s.candidates().size()); })
       .def_prop_ro("overlapping_writes", &SampleStore::overlapping_writes)
       .def("count_samples", &SampleStore::count_samples, "Number of samples written.")
-      .def("tile_sample_counts", [](const SampleStore& s) {
-        std::vector<int64_t> counts = s.tile_sample_counts();
+      .def("tile_sample_counts", [](const SampleStore& s, int unit) {
+        std::vector<int64_t> counts = s.tile_sample_counts(unit);
         const size_t n = counts.size();
         return to_numpy(std::move(counts), {n});
-      }, "Samples written per tile, (num_tiles,) int64 (tile = ty * tiles_x + tx).")
+      }, nb::arg("unit") = kTileSize,
+      "Samples written per unit x unit pixel block (default: per tile), int64, row-major "
+      "(block = by * ceil(width / unit) + bx); unit must divide TILE_SIZE.")
       .def("resolve_candidates", &SampleStore::resolve_candidates, nb::call_guard<nb::gil_scoped_release>(),
            "Applies the nearest-rule candidates; returns the samples they filled.")
       .def("sample_list", &sample_list, "Every sample as ((K, 3) int32 w, h, s; (K, channels) float32 values).")
@@ -108,6 +110,7 @@ void bind_store(nb::module_& m) {
         s.release(std::vector<int32_t>(tiles.data(), tiles.data() + tiles.size()));
       }, nb::arg("tiles"), "Frees the bricks of `tiles`.");
   m.attr("TILE_SIZE") = kTileSize;
+  m.attr("QUARTER_SIZE") = kQuarterSize;
   m.attr("CHUNK_DEPTH") = kChunkDepth;
 }
 

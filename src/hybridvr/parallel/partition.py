@@ -64,10 +64,10 @@ class ProbeGrid:
     (4, 16, 12, 2, 384)
     """
 
-    def __init__(self, frame, parts, background_depth=None, overlapping=False):
+    def __init__(self, frame, parts, background_depth=None, overlapping=False, unit=_core.TILE_SIZE):
         self.frame = frame
         w, h = frame.width, frame.height
-        spacing = MAX_PROBE_SPACING
+        spacing = min(MAX_PROBE_SPACING, unit)  # at least one probe ray per image unit
         # Enough rays for every part to get PROBE_RAYS_PER_PART, and MIN_PROBE_RAYS (but
         # no more than 2048 a part, or one per 4 x 4 pixels on small images, where a
         # probe costs about as much as a sample).
@@ -88,11 +88,11 @@ class ProbeGrid:
         block_x = np.minimum(spacing, w - np.arange(self.rays_x) * spacing)
         block_y = np.minimum(spacing, h - np.arange(self.rays_y) * spacing)
         self.ray_pixels = (block_y[:, None] * block_x[None, :]).ravel().astype(np.float64)
-        size = _core.TILE_SIZE
-        tiles_x = -(-w // size)
-        tile_y, tile_x = self.py // size, self.px // size
-        self.tile_of_ray = (tile_y[:, None] * tiles_x + tile_x[None, :]).ravel()
-        self.num_tiles = tiles_x * -(-h // size)
+        # The image partition's units (tiles or quarter tiles) each probe ray falls in.
+        units_x = -(-w // unit)
+        unit_y, unit_x = self.py // unit, self.px // unit
+        self.tile_of_ray = (unit_y[:, None] * units_x + unit_x[None, :]).ravel()
+        self.num_tiles = units_x * -(-h // unit)
         # Camera-space ray of each probe: position (x0, y0, 0) + z (dx, dy, 1).
         xn = 2.0 * (self.px + 0.5) / w - 1.0
         yn = 1.0 - 2.0 * (self.py + 0.5) / h
