@@ -159,9 +159,7 @@ class RectilinearGrid:
         >>> [b.dims for b in blocks]
         [(3, 5, 5), (3, 5, 5), (3, 5, 5), (3, 5, 5)]
         """
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= self.num_cells:
-            raise InvalidMeshError(f"split: n = {n!r}, expected 1 <= n <= {self.num_cells} (the number of cells)")
-        return [self.block(lo, hi) for lo, hi in _bisect((0, 0, 0), tuple(d - 1 for d in self.dims), int(n))]
+        return [self.block(lo, hi) for lo, hi in block_ranges(self.dims, n)]
 
     def block(self, lo, hi):
         """The cells ``[lo, hi)`` (per axis) as a grid of their own (views, no copies)."""
@@ -199,6 +197,31 @@ class RectilinearGrid:
     def __repr__(self):
         fields = [*self.point_data, *self.cell_data]
         return f"RectilinearGrid(dims={self.dims}, bounds={self.bounds}, fields={fields})"
+
+
+def block_ranges(dims, n):
+    """The cell ranges ``[lo, hi)`` per axis of the `n` blocks that
+    :meth:`RectilinearGrid.split` makes of a grid of `dims` nodes, in its order.
+
+    Block b holds nodes ``lo[a]:hi[a] + 1`` along each axis `a` (one shared layer with
+    its neighbour), so a reader can fetch exactly that block from a file knowing only
+    the grid's dims.
+
+    Raises
+    ------
+    InvalidMeshError
+        Unless `n` is an integer with 1 <= n <= the number of cells.
+
+    Examples
+    --------
+    >>> block_ranges((9, 5, 5), 2)
+    [((0, 0, 0), (4, 4, 4)), ((4, 0, 0), (8, 4, 4))]
+    """
+    cells = tuple(int(d) - 1 for d in dims)
+    count = int(np.prod(cells))
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= count:
+        raise InvalidMeshError(f"split: n = {n!r}, expected 1 <= n <= {count} (the number of cells)")
+    return _bisect((0, 0, 0), cells, int(n))
 
 
 def _bisect(lo, hi, n):

@@ -64,6 +64,23 @@ class _Stopwatch(dict):
             self[name] = self.get(name, 0.0) + time.perf_counter() - start
 
 
+def _foreign_data(data):
+    """VTK / PyVista objects and meshio meshes (or lists of them) as hybridvr data, by
+    the readers' rules; found by duck typing, so neither package is imported here."""
+    if isinstance(data, (list, tuple)):
+        return type(data)(_foreign_data(piece) for piece in data)
+    module = type(data).__module__ or ""
+    if module.startswith(("vtkmodules", "pyvista")) or hasattr(data, "GetClassName"):
+        from .io.vtkobjects import from_vtk
+
+        return from_vtk(data)
+    if module.startswith("meshio"):
+        from .io.meshes import from_meshio
+
+        return from_meshio(data)
+    return data
+
+
 def _check_background(background, background_image, background_depth, width, height):
     background = _validate.color3(background, "background")
     if background_image is not None:
@@ -94,7 +111,9 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     Parameters
     ----------
     data : UnstructuredMesh, RectilinearGrid, CurvilinearGrid or PointCloud
-        The data set (or, with a multi-rank `comm`, this rank's piece of it).
+        The data set (or, with a multi-rank `comm`, this rank's piece of it). VTK and
+        PyVista data objects and ``meshio.Mesh`` objects are converted first, as
+        :func:`hybridvr.io.from_vtk` and :func:`hybridvr.io.from_meshio` do.
     field : str, optional
         Colour field: ``"name"``, or ``"name:magnitude"`` / ``"name:x"`` of a vector
         field. Default: the first point field, else the first cell field.
@@ -180,6 +199,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     >>> result.rgba.shape, result.image().dtype
     ((48, 64, 4), dtype('uint8'))
     """
+    data = _foreign_data(data)
     width = _validate.int_in_range(width, "width", 1, MAX_IMAGE_SIZE)
     height = _validate.int_in_range(height, "height", 1, MAX_IMAGE_SIZE)
     if not isinstance(force, (bool, np.bool_)):

@@ -9,10 +9,16 @@ extension                              reader                      returns
 ``.msh`` [.gz]                         :func:`read_meshio`         UnstructuredMesh
 ``.xdmf``, ``.xmf``                    :func:`read_meshio`         UnstructuredMesh
 ``.e``, ``.exo``, ``.ex2``             :func:`read_meshio`         UnstructuredMesh
+``.vti``, ``.vtr``, ``.vts``           :func:`read_vtk`            RectilinearGrid, CurvilinearGrid
+``.vtp``                               :func:`read_vtk`            PointCloud
+``.pvti``, ``.pvtr``, ``.pvts``        :func:`read_vtk`            RectilinearGrid, CurvilinearGrid
+``.pvtu``                              :func:`read_vtk`            UnstructuredMesh
+``.vtm``, ``.vtmb``, ``.pvd``          :func:`read_vtk`            any kind (blocks / parts merged)
 ``.npy``                               :func:`read_npy`            RectilinearGrid (memory-mapped)
 ``.raw``, ``.bin``                     :func:`read_raw`            RectilinearGrid (memory-mapped)
 ``.npz``                               :func:`hybridvr.npz.load_npz`  any kind (its ``kind`` entry)
 ``.h5``, ``.hdf5``, ``.hdf``           :func:`read_hdf5`           RectilinearGrid or PointCloud
+``.nii`` [.gz]                         :func:`read_nifti`          RectilinearGrid (oblique: Curvilinear)
 ``.lammpstrj``, ``.dump`` [.gz]        :func:`read_lammps`         PointCloud
 ``.xyz``, ``.extxyz`` [.gz]            :func:`read_xyz`            PointCloud
 ``.csv`` [.gz]                         :func:`read_csv`            PointCloud
@@ -35,10 +41,13 @@ from .arrays import read_npy, read_raw
 from .hdf5 import read_hdf5
 from .lammps import read_lammps
 from .meshes import from_meshio, read_meshio
+from .nifti import read_nifti
 from .text import read_csv, read_xyz
+from .vtkfiles import VTK_FORMATS, read_vtk
+from .vtkobjects import from_vtk
 
-__all__ = ["FORMATS", "Format", "format_of", "from_meshio", "load", "read_csv", "read_hdf5", "read_lammps",
-           "read_meshio", "read_npy", "read_raw", "read_xyz"]
+__all__ = ["FORMATS", "Format", "format_of", "from_meshio", "from_vtk", "load", "read_csv", "read_hdf5", "read_lammps",
+           "read_meshio", "read_nifti", "read_npy", "read_raw", "read_vtk", "read_xyz"]
 
 
 @dataclass(frozen=True)
@@ -76,11 +85,22 @@ FORMATS = {f.name: f for f in (
     Format("gmsh", (".msh",), "UnstructuredMesh", gzip=True, extra="io"),
     Format("xdmf", (".xdmf", ".xmf"), "UnstructuredMesh", options=("frame",), extra="io"),
     Format("exodus", (".e", ".exo", ".ex2"), "UnstructuredMesh", extra="exodus"),
+    Format("vti", (".vti",), "RectilinearGrid (rotated: CurvilinearGrid)", extra="vtk"),
+    Format("vtr", (".vtr",), "RectilinearGrid", extra="vtk"),
+    Format("vts", (".vts",), "CurvilinearGrid", extra="vtk"),
+    Format("vtp", (".vtp",), "PointCloud", extra="vtk"),
+    Format("pvti", (".pvti",), "RectilinearGrid (rotated: CurvilinearGrid)", extra="vtk"),
+    Format("pvtr", (".pvtr",), "RectilinearGrid", extra="vtk"),
+    Format("pvts", (".pvts",), "CurvilinearGrid", extra="vtk"),
+    Format("pvtu", (".pvtu",), "UnstructuredMesh", extra="vtk"),
+    Format("vtm", (".vtm", ".vtmb"), "any kind (blocks merged)", extra="vtk"),
+    Format("pvd", (".pvd",), "any kind (parts merged)", options=("frame",), extra="vtk"),
     Format("npy", (".npy",), "RectilinearGrid", options=("dims", "dtype", "order", "spacing", "origin")),
     Format("raw", (".raw", ".bin"), "RectilinearGrid", options=("dims", "dtype", "order", "spacing", "origin")),
     Format("npz", (".npz",), "any kind"),
     Format("hdf5", (".h5", ".hdf5", ".hdf"), "RectilinearGrid or PointCloud",
            options=("dataset", "order", "spacing", "origin"), extra="io"),
+    Format("nifti", (".nii",), "RectilinearGrid or CurvilinearGrid", options=("frame",), gzip=True, extra="medical"),
     Format("lammps", (".lammpstrj", ".dump"), "PointCloud", options=("frame",), gzip=True),
     Format("xyz", (".xyz", ".extxyz"), "PointCloud", options=("frame",), gzip=True),
     Format("csv", (".csv",), "PointCloud", options=("columns",), gzip=True),
@@ -160,8 +180,8 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
         fields (``"name:x"`` asks for ``name``); a missing one is a FieldError
         listing the file's fields. Default: every field, named as in the file.
     frame : int, optional
-        The frame of a LAMMPS dump, multi-frame XYZ or XDMF time series (default 0;
-        negative counts from the end). Other files have one frame (0).
+        The frame of a LAMMPS dump, multi-frame XYZ, XDMF time series, 4-D NIfTI image or
+        .pvd collection (default 0; negative counts from the end). Other files have one frame (0).
     dims : (nx, ny, nz) or (nx, ny, nz, k) ints
         ``.raw``: nodes along x, y, z (and k components); required. ``.npy``: checked.
     dtype : numpy dtype or str
@@ -182,7 +202,9 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
     comm : hybridvr.parallel.Comm or mpi4py communicator, optional
         Read only this rank's piece (collective: every rank calls it), as
         :func:`hybridvr.io.pieces.load_pieces` does: array volumes memory-map their
-        block, other files are read by rank 0 and scattered. Returns the piece, or
+        block, HDF5 and NIfTI ranks read their own block (or rows), multi-piece VTK
+        files (.pvtu, .pvti, .vtm, .pvd ...) their own piece files, other files are
+        read by rank 0 and scattered. Returns the piece, or
         the list of pieces for a :class:`~hybridvr.parallel.SimulatedComm`.
 
     Returns
@@ -242,9 +264,13 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
         raise ReadError(f"{path}: no such file")
     if fmt.name in ("vtu", "vtk", "gmsh", "xdmf", "exodus"):
         return read_meshio(path, fmt.name, field=field, frame=frame)
+    if fmt.name in VTK_FORMATS:
+        return read_vtk(path, fmt.name, field=field, frame=frame)
     if fmt.name in ("lammps", "xyz"):
         reader = read_lammps if fmt.name == "lammps" else read_xyz
         return reader(path, frame=frame, field=field)
+    if fmt.name == "nifti":
+        return read_nifti(path, field=field, frame=frame)
     _common.frame_index(path, frame, 1)
     if fmt.name == "npy":
         return read_npy(path, field=field, **given)

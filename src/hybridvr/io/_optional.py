@@ -7,7 +7,9 @@ import importlib
 from ..errors import MissingDependencyError
 
 #: package -> the extra of hybridvr that installs it
-EXTRAS = {"meshio": "io", "h5py": "io", "netCDF4": "exodus"}
+EXTRAS = {"meshio": "io", "h5py": "io", "netCDF4": "exodus", "nibabel": "medical", "vtk": "vtk"}
+#: module -> the package that installs it, where the names differ
+PACKAGES = {"vtkmodules": "vtk"}
 
 
 def require(name, what):
@@ -16,7 +18,8 @@ def require(name, what):
     try:
         return importlib.import_module(name)
     except ImportError as exc:
-        extra = EXTRAS.get(name, "io")
+        package = PACKAGES.get(name.partition(".")[0], name)
+        extra = EXTRAS.get(package, "io")
         raise MissingDependencyError(
-            f"reading {what} needs the {name} package, which is not installed ({exc}); "
+            f"reading {what} needs the {package} package, which is not installed ({exc}); "
             f'install it with: pip install "hybridvr[{extra}]"') from None

@@ -19,21 +19,26 @@ Grid
 
 Subgroups are not searched: name one with ``dataset="/group"``. Requires h5py
 (``pip install "hybridvr[io]"``).
+
+The layout (which datasets, what shape, where) is found from the file's metadata before
+any array is read, so :func:`read_hdf5_pieces` can read one rank's piece alone: the
+hyperslab of its grid block, or its rows of a point cloud.
 """
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import HybridVRError, InvalidParameterError, ReadError
 from ..points import PointCloud
-from ..rectilinear import RectilinearGrid
+from ..rectilinear import RectilinearGrid, block_ranges
 from . import _common, arrays
 from ._optional import require
 
-__all__ = ["read_hdf5", "POSITION_NAMES"]
+__all__ = ["read_hdf5", "read_hdf5_pieces", "POSITION_NAMES"]
 
 #: Names (lower case) of the dataset that holds a point cloud's positions.
 POSITION_NAMES = ("positions", "position", "pos", "coordinates", "coords", "points", "xyz")
@@ -79,6 +84,7 @@ def _placement(path, datasets, key, given, notes):
 
 
 def _cloud(path, group, positions, specs, notes):
+    """The layout of a point cloud: its positions and the datasets of its fields."""
     import h5py
     n = positions.shape[0]
     fields = {}
@@ -87,12 +93,12 @@ def _cloud(path, group, positions, specs, notes):
             continue
         if isinstance(item, h5py.Dataset) and item.ndim in (1, 2) and item.shape[0] == n \
                 and item.dtype.kind in "biuf":
-            fields[name] = item[()]
+            fields[name] = item.name
         else:
             what = "a group" if not isinstance(item, h5py.Dataset) else f"shape {item.shape} dtype {item.dtype}"
             notes.append(f"{item.name} ({what}) is not a per-point field of the {n} points: skipped")
     fields, _ = _common.keep_fields(path, fields, specs)
-    return _common.content_errors(path, PointCloud, positions[()], fields)
+    return _Layout("cloud", positions.name, fields, n=n)
 
 
 def _volume_datasets(group, chosen):
@@ -105,6 +111,7 @@ def _volume_datasets(group, chosen):
 
 
 def _grid(path, group, chosen, specs, options, notes):
+    """The layout of a grid: its volume datasets, dims, order and placement."""
     volumes = _volume_datasets(group, chosen)
     if not volumes:
         raise ReadError(f"{path}: {group.name} has no (N, 3) positions dataset (named one of "
@@ -120,16 +127,79 @@ def _grid(path, group, chosen, specs, options, notes):
     origin = _placement(path, volumes, "origin", options.get("origin"), notes)
     if chosen is not None:
         name = options.get("field") if isinstance(options.get("field"), str) else Path(first.name).name
-        fields = {name: first[()]}
+        fields = {name: first.name}
     else:
-        fields = {Path(v.name).name: v for v in volumes}
+        fields = {Path(v.name).name: v.name for v in volumes}
         fields, _ = _common.keep_fields(path, fields, specs)
-        fields = {k: v[()] for k, v in fields.items()}
-    if any(v.dtype.kind != "f" for v in fields.values()):
+    if any(group.file[v].dtype.kind != "f" for v in fields.values()):
         notes.append("integer volumes are converted to float64 in memory")
-    return RectilinearGrid.uniform(np.array(dims), origin=(0.0, 0.0, 0.0) if origin is None else origin,
-                                   spacing=(1.0, 1.0, 1.0) if spacing is None else spacing, point_data=fields,
-                                   order=order)
+    return _Layout("grid", None, fields, dims=dims, order=order,
+                   origin=(0.0, 0.0, 0.0) if origin is None else origin,
+                   spacing=(1.0, 1.0, 1.0) if spacing is None else spacing)
+
+
+class _Layout:
+    """What to read from the file, found from its metadata alone (no array read)."""
+
+    def __init__(self, kind, positions, fields, *, n=None, dims=None, order=None, origin=None, spacing=None):
+        self.kind, self.positions, self.fields, self.n = kind, positions, fields, n
+        self.dims, self.order, self.origin, self.spacing = dims, order, origin, spacing
+
+
+def _layout(path, handle, dataset, specs, options, notes):
+    import h5py
+    target = handle if dataset is None else _lookup(path, handle, dataset)
+    if isinstance(target, h5py.Dataset):
+        group, chosen = target.parent, target
+        if chosen.ndim == 2 and chosen.shape[1] == 3:
+            return _cloud(path, group, chosen, specs, notes)
+        if chosen.ndim not in (3, 4):
+            raise ReadError(f"{path}: dataset {chosen.name} has shape {chosen.shape}; expected a volume "
+                            "(3-D, or 4-D with components) or (N, 3) positions")
+        return _grid(path, group, chosen, None, options, notes)
+    group = target
+    positions = next((item for name, item in group.items() if name.lower() in POSITION_NAMES
+                      and isinstance(item, h5py.Dataset) and item.ndim == 2 and item.shape[1] == 3), None)
+    if positions is not None:
+        return _cloud(path, group, positions, specs, notes)
+    return _grid(path, group, None, specs, options, notes)
+
+
+def _read(path, handle, layout, part=None):
+    """The data `layout` describes: all of it, or rows ``part = (a, b)`` of a cloud, or
+    the cells ``part = (lo, hi)`` of a grid (with their nodes)."""
+    if layout.kind == "cloud":
+        rows = slice(None) if part is None else slice(*part)
+        fields = {name: handle[d][rows] for name, d in layout.fields.items()}
+        return _common.content_errors(path, PointCloud, handle[layout.positions][rows], fields)
+    axes = RectilinearGrid.uniform(np.array(layout.dims), origin=layout.origin, spacing=layout.spacing).axes
+    if part is None:
+        fields = {name: handle[d][()] for name, d in layout.fields.items()}
+    else:
+        nodes = tuple(slice(lo, hi + 1) for lo, hi in zip(*part))
+        axes = tuple(a[s] for a, s in zip(axes, nodes))
+        stored = nodes if layout.order == "xyz" else nodes[::-1]
+        fields = {name: handle[d][stored] for name, d in layout.fields.items()}  # the hyperslab only
+    return RectilinearGrid(*axes, point_data=fields, order=layout.order)
+
+
+@contextlib.contextmanager
+def _opened(path):
+    """The open h5py.File of `path` (checked to be HDF5); damage becomes a ReadError."""
+    h5py = require("h5py", "HDF5 files")
+    if not path.is_file():
+        raise ReadError(f"{path}: no such file")
+    head = _common.head(path, 8)
+    if head != _HDF5_MAGIC and not h5py.is_hdf5(str(path)):
+        raise ReadError(f"{path}: not an HDF5 file (starts with {head!r}, expected {_HDF5_MAGIC!r})")
+    try:
+        with h5py.File(path, "r") as handle:
+            yield handle
+    except HybridVRError:
+        raise
+    except Exception as exc:  # h5py on a damaged file: OSError, KeyError, ..., or objects that are None
+        raise ReadError(f"{path}: not a readable HDF5 file, damaged or cut short ({type(exc).__name__}: {exc})") \
+            from None
 
 
 def read_hdf5(path, *, dataset=None, field=None, order=None, spacing=None, origin=None):
@@ -175,38 +245,119 @@ def read_hdf5(path, *, dataset=None, field=None, order=None, spacing=None, origi
     >>> read_hdf5(path).bounds
     (0.0, 1.5, 0.0, 1.0, 0.0, 1.0)
     """
-    h5py = require("h5py", "HDF5 files")
     path = Path(path)
-    if not path.is_file():
-        raise ReadError(f"{path}: no such file")
-    head = _common.head(path, 8)
-    if head != _HDF5_MAGIC and not h5py.is_hdf5(str(path)):
-        raise ReadError(f"{path}: not an HDF5 file (starts with {head!r}, expected {_HDF5_MAGIC!r})")
     specs = _common.wanted_fields(field)
     options = dict(order=order, spacing=spacing, origin=origin, field=field)
     notes = []
+    with _opened(path) as handle:
+        layout = _layout(path, handle, dataset, specs, options, notes)
+        return _common.attach(_read(path, handle, layout), notes)
+
+
+def read_hdf5_pieces(path, size, ranks, *, dataset=None, field=None, order=None, spacing=None, origin=None):
+    """The pieces of :func:`read_hdf5`'s data for `ranks` of `size`, each read alone.
+
+    A grid's piece is the hyperslab of every volume dataset holding the rank's block of
+    ``RectilinearGrid.split(size)`` (its cells and their nodes, see
+    :func:`~hybridvr.rectilinear.block_ranges`); a point cloud's is the rows
+    ``bounds[r]:bounds[r + 1]`` of every dataset, ``bounds`` as ``PointCloud.split``
+    has them. No rank reads more than its piece (and the chunks it overlaps, for chunked
+    datasets), and the pieces equal ``read_hdf5(path).split(size)``.
+
+    Parameters
+    ----------
+    path : path-like
+    size : int
+        The number of ranks.
+    ranks : list of int
+        The ranks whose pieces to read.
+    dataset, field, order, spacing, origin
+        As for :func:`read_hdf5`.
+
+    Returns
+    -------
+    list of RectilinearGrid or PointCloud
+        One per rank, with ``read_notes``: the reader's notes, then which block or rows
+        the rank read and how many bytes (also the bytes the process read from files
+        while reading it, on Linux).
+
+    Examples
+    --------
+    >>> import h5py, numpy as np, os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "rho.h5")
+    >>> with h5py.File(path, "w") as f:
+    ...     f["rho"] = np.zeros((9, 5, 5), np.float32)
+    >>> [p.dims for p in read_hdf5_pieces(path, 2, [0, 1])]
+    [(5, 5, 5), (5, 5, 5)]
+    >>> read_hdf5_pieces(path, 2, [1])[0].read_notes[0]
+    'read block x 4:9, y 0:5, z 0:5 (nodes) of 1 dataset(s): 500 bytes of 900 (55.6%)'
+    """
+    path = Path(path)
+    specs = _common.wanted_fields(field)
+    options = dict(order=order, spacing=spacing, origin=origin, field=field)
+    pieces = []
+    for rank in ranks:
+        notes = []
+        with _opened(path) as handle:  # one opening per rank: no chunk cached from another rank's read
+            layout = _layout(path, handle, dataset, specs, options, notes)
+            part = _part(path, handle, layout, size, rank)
+            before = bytes_read()
+            piece = _read(path, handle, layout, part)
+            after = bytes_read()
+            notes.append(_part_note(handle, layout, part))
+            if before is not None and after is not None:
+                notes.append(f"{after - before:,} bytes read from the file for it")
+        pieces.append(_common.attach(piece, notes))
+    return pieces
+
+
+def bytes_read():
+    """Bytes this process has read through read system calls so far (``rchar`` of
+    ``/proc/self/io``), or None where there is no such file."""
     try:
-        with h5py.File(path, "r") as handle:
-            target = handle if dataset is None else _lookup(path, handle, dataset)
-            if isinstance(target, h5py.Dataset):
-                group, chosen = target.parent, target
-                if chosen.ndim == 2 and chosen.shape[1] == 3:
-                    return _common.attach(_cloud(path, group, chosen, specs, notes), notes)
-                if chosen.ndim not in (3, 4):
-                    raise ReadError(f"{path}: dataset {chosen.name} has shape {chosen.shape}; expected a volume "
-                                    "(3-D, or 4-D with components) or (N, 3) positions")
-                return _common.attach(_grid(path, group, chosen, None, options, notes), notes)
-            group = target
-            positions = next((item for name, item in group.items() if name.lower() in POSITION_NAMES
-                              and isinstance(item, h5py.Dataset) and item.ndim == 2 and item.shape[1] == 3), None)
-            if positions is not None:
-                return _common.attach(_cloud(path, group, positions, specs, notes), notes)
-            return _common.attach(_grid(path, group, None, specs, options, notes), notes)
-    except HybridVRError:
-        raise
-    except Exception as exc:  # h5py on a damaged file: OSError, KeyError, ..., or objects that are None
-        raise ReadError(f"{path}: not a readable HDF5 file, damaged or cut short ({type(exc).__name__}: {exc})") \
-            from None
+        with open("/proc/self/io", "rb") as stream:
+            for line in stream:
+                if line.startswith(b"rchar:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return None
+
+
+def _part(path, handle, layout, size, rank):
+    """Rank `rank`'s rows (cloud) or cell block (grid) of `size` pieces."""
+    if layout.kind == "grid":
+        return block_ranges(layout.dims, size)[rank]
+    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or not 1 <= size <= layout.n:
+        _read(path, handle, layout).split(size)  # raises what split(size) of the whole would
+    bounds = np.linspace(0, layout.n, int(size) + 1).astype(np.int64)  # exactly PointCloud.split's
+    return int(bounds[rank]), int(bounds[rank + 1])
+
+
+def _part_note(handle, layout, part):
+    datasets = [handle[d] for d in [layout.positions, *layout.fields.values()] if d is not None]
+    whole = sum(d.size * d.dtype.itemsize for d in datasets)
+    if layout.kind == "cloud":
+        a, b = part
+        got = sum((b - a) * (d.size // max(d.shape[0], 1)) * d.dtype.itemsize for d in datasets)
+        return f"read rows {a}:{b} of {layout.n} of {len(datasets)} dataset(s): {got:,} bytes of {whole:,} " \
+               f"({100 * got / max(whole, 1):.1f}%)"
+    lo, hi = part
+    nodes = [h + 1 - l for l, h in zip(lo, hi)]
+    got = sum(int(np.prod(nodes)) * (d.size // int(np.prod(layout.dims))) * d.dtype.itemsize for d in datasets)
+    block = ", ".join(f"{axis} {l}:{h + 1}" for axis, l, h in zip("xyz", lo, hi))
+    note = f"read block {block} (nodes) of {len(datasets)} dataset(s): {got:,} bytes of {whole:,} " \
+           f"({100 * got / max(whole, 1):.1f}%)"
+    chunked = [d for d in datasets if d.chunks is not None]
+    if chunked:
+        touched, total = 0, 0
+        for d in chunked:
+            stored = [slice(l, h + 1) for l, h in zip(lo, hi)]
+            stored = (stored if layout.order == "xyz" else stored[::-1]) + [slice(0, n) for n in d.shape[3:]]
+            touched += int(np.prod([-(-s.stop // c) - s.start // c for s, c in zip(stored, d.chunks)]))
+            total += int(np.prod([-(-n // c) for n, c in zip(d.shape, d.chunks)]))
+        note += f", from {touched} of {total} chunks"
+    return note
 
 
 def _lookup(path, handle, dataset):

@@ -337,8 +337,11 @@ def _sniff(path, fmt):
         found = re.search(rb'<VTKFile[^>]*type="(\w+)"', head)
         if found and found.group(1) != b"UnstructuredGrid":
             kind = found.group(1).decode()
-            raise ReadError(f"{path}: a VTK XML {kind} file; .vtu reading takes UnstructuredGrid "
-                            f"({kind} files are not supported yet)")
+            extension = {"ImageData": ".vti", "RectilinearGrid": ".vtr", "StructuredGrid": ".vts",
+                         "PolyData": ".vtp"}.get(kind)
+            hint = f"rename it to {extension} or pass format={extension[1:]!r}" if extension else \
+                "hybridvr does not read this kind of VTK file"
+            raise ReadError(f"{path}: a VTK XML {kind} file; .vtu reading takes UnstructuredGrid ({hint})")
     return head
 
 

@@ -3,6 +3,12 @@
 - Array volumes (``.npy``, ``.raw``) are memory-mapped: each rank keeps views of its block
   of cells plus the shared node layer (``RectilinearGrid.split``), so only the pages of
   its own block are ever read from disk.
+- HDF5 and NIfTI files are read per rank too (:data:`BLOCK_READERS`): each rank reads the
+  hyperslab of its block (or, for an HDF5 point cloud, its rows) and nothing else.
+- Multi-piece VTK files (``.pvtu``, ``.pvti``, ``.pvtr``, ``.pvts``, ``.vtm``, ``.pvd``)
+  give each rank a contiguous run of their piece files, which it alone opens
+  (:func:`hybridvr.io.vtkfiles.read_rank_pieces`); these shares are not
+  ``data.split(size)``'s pieces, but they cover the cells once, so the picture is the same.
 - Every other format is a single file read by the root rank, split there in the data's
   own order (``data.split(size)``) and sent piece by piece, so no other rank ever holds
   the whole data set.
@@ -19,9 +25,14 @@ from .. import npz
 from ..parallel import as_comm
 from ..parallel.comm import message_bytes
 from . import FORMATS, format_of, load
+from .vtkfiles import PIECE_FORMATS, read_rank_pieces
 
 #: Formats whose readers map the file instead of reading it.
 MAPPED = ("npy", "raw")
+
+#: Formats each rank reads its own piece of: name -> "module:function" taking
+#: ``(path, size, ranks, **options)`` and returning the ranks' pieces (or None: read whole).
+BLOCK_READERS = {"hdf5": "hdf5:read_hdf5_pieces", "nifti": "nifti:read_nifti_pieces"}
 
 
 class _Message(dict):
@@ -85,6 +96,14 @@ def load_pieces(path, comm, **options):
             piece.read_notes = [*getattr(whole, "read_notes", []),
                                 f"memory-mapped block of {piece.num_cells} of {whole.num_cells} cells"]
         return mine
+    if fmt in BLOCK_READERS:
+        mine = _read_blocks(path, fmt, comm, options)
+        if mine is not None:
+            return mine
+    if fmt in PIECE_FORMATS:
+        mine = read_rank_pieces(path, comm, **options)
+        if mine is not None:
+            return mine
     # One rank reads; the pieces travel in the exchange's message format.
     sends = []
     for rank in comm.local_ranks:
@@ -104,3 +123,31 @@ def load_pieces(path, comm, **options):
             f"piece of {piece.num_cells} cells, {message_bytes(message)} bytes received from rank 0"]
         mine.append(piece)
     return mine
+
+
+def _read_blocks(path, fmt, comm, options):
+    """Each local rank's piece, read by the format's block reader (None: it reads whole).
+
+    The options are checked as :func:`hybridvr.load` checks them."""
+    import importlib
+    import os
+    from pathlib import Path
+
+    from ..errors import InvalidParameterError
+    from . import _common
+
+    path = Path(os.fspath(path))
+    takes = FORMATS[fmt].options
+    given = {k: v for k, v in options.items() if v is not None and k not in ("field", "frame", "format")}
+    unused = [name for name in given if name not in takes]
+    if unused:
+        names = ", ".join(f"{o}=" for o in ("field", *takes))
+        raise InvalidParameterError(f"{', '.join(f'{n}=' for n in unused)} does not apply to {fmt} files "
+                                    f"({path.name}); they take {names}")
+    if "frame" in takes:
+        given["frame"] = options.get("frame")
+    else:
+        _common.frame_index(path, options.get("frame"), 1)
+    module, function = BLOCK_READERS[fmt].split(":")
+    reader = getattr(importlib.import_module(f"{__package__}.{module}"), function)
+    return reader(path, comm.size, list(comm.local_ranks), field=options.get("field"), **given)
