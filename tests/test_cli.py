@@ -216,6 +216,29 @@ def test_render_under_mpiexec(tmp_path, mesh_file):
     assert np.load(serial).tobytes() == np.load(parallel).tobytes()
 
 
+def test_render_under_mpiexec_reads_per_rank_with_global_ranges_and_bounds(tmp_path):
+    # Each rank memory-maps only its block of the volume; the opacity percentages and the
+    # fitted camera must still come from the whole data set (reduced over the ranks).
+    import os
+    import shutil
+
+    pytest.importorskip("mpi4py")
+    mpiexec = shutil.which("mpiexec") or os.path.join(os.path.dirname(sys.executable), "mpiexec")
+    if not os.path.exists(mpiexec):
+        pytest.skip("no mpiexec")
+    x, y, z = np.meshgrid(np.linspace(0, 1, 9), np.linspace(0, 2, 10), np.linspace(0, 1, 11), indexing="ij")
+    volume = tmp_path / "rho.npy"
+    np.save(volume, (1.0 + x + y * z).astype(np.float32))
+    serial, parallel = tmp_path / "serial.npy", tmp_path / "parallel.npy"
+    common = ["--size", "32x24", "--samples", "24", "--opacity", "20%:0,80%:0.9", "--scale", "log"]
+    assert main(["render", str(volume), *common, "-o", str(serial)]) == 0
+    result = subprocess.run([mpiexec, "-n", "3", sys.executable, "-m", "hybridvr.cli", "render", str(volume),
+                             *common, "-o", str(parallel), "--stats"], capture_output=True, text=True, timeout=120,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert result.returncode == 0, result.stderr
+    assert np.load(serial).tobytes() == np.load(parallel).tobytes()
+
+
 def test_no_clobber_refuses_before_rendering_and_keeps_the_file(tmp_path, capsys):
     out = tmp_path / "keep.png"
     out.write_bytes(b"precious")

@@ -486,8 +486,9 @@ def _launcher_comm():
     return None
 
 
-def load_file(settings):
-    """The data set of ``settings.file`` through :func:`hybridvr.load`, with the reader options given.
+def load_file(settings, comm=None):
+    """The data set of ``settings.file`` through :func:`hybridvr.load`, with the reader options given
+    (with `comm`, this rank's piece: ``load(..., comm=comm)``).
 
     ``--field`` names a .npy/.raw volume's field; for the other formats ``--field`` (and
     ``--opacity-field``) are the only fields read.
@@ -504,7 +505,7 @@ def load_file(settings):
         field = None if field is None else field.partition(":")[0]
     elif field is not None:
         field = list(dict.fromkeys(f for f in (field, opacity_field) if f is not None))
-    return load(settings.file, field=field, **reader)
+    return load(settings.file, field=field, comm=comm, **reader)
 
 
 def crop(data, box):
@@ -646,15 +647,36 @@ def _demo_transfer_function(kind, colormap, unit_distance=None):
 
 
 class _Ranges:
-    """Finite (min, max) of the data's fields, computed once each when needed."""
+    """Finite (min, max) of the data's fields, computed once each when needed; with
+    `comm`, `data` is this rank's piece and the ranges are reduced over all ranks (every
+    rank asks for the same fields in the same order: the settings are the same)."""
 
-    def __init__(self, data):
-        self.data, self.cache = data, {}
+    def __init__(self, data, comm=None):
+        self.data, self.comm, self.cache = data, comm, {}
 
     def __call__(self, spec):
         if spec not in self.cache:
-            self.cache[spec] = self.data.field(spec).finite_range()
+            field = self.data.field(spec)
+            if self.comm is None:
+                self.cache[spec] = field.finite_range()
+            else:
+                from .render import _finite_range_of
+
+                lo, hi = _finite_range_of(field.values)
+                lo, hi = self.comm.allreduce([lo], "min"), self.comm.allreduce([hi], "max")
+                if lo > hi:
+                    raise errors.FieldError(f"field {spec!r}: no finite value on any rank")
+                self.cache[spec] = (lo, hi)
         return self.cache[spec]
+
+
+def _global_bounds(piece, comm):
+    """The bounds of the whole data set from every rank's piece."""
+    import numpy as np
+
+    lows = comm.allreduce([np.array(piece.bounds[0::2], dtype=np.float64)], "min")
+    highs = comm.allreduce([np.array(piece.bounds[1::2], dtype=np.float64)], "max")
+    return tuple(float(v) for pair in zip(lows, highs) for v in pair)
 
 
 def _in_render_units(value, log, what):
@@ -887,7 +909,11 @@ def _run(s):
         return _info(s)
     if s.command == "movie":
         return _movie(s)
-    data, demo_kind = _data(s)
+    # Under mpiexec each rank reads only its piece of the file (hybridvr.load(comm=)),
+    # except with --crop, which needs the whole data set on every rank.
+    comm = None if s.command == "simulate" else _launcher_comm()
+    per_rank = comm is not None and s.command == "render" and s.crop is None
+    data, demo_kind = (load_file(s, comm), None) if per_rank else _data(s)
     if s.crop is not None:
         data = crop(data, s.crop)
     field = getattr(s, "field", None) or ("density" if demo_kind is not None else None)
@@ -896,9 +922,9 @@ def _run(s):
     log = s.scale == "log"
     if log:
         color_spec, opacity_spec = _log_fields(data, color_spec, opacity_spec)
-    ranges = _Ranges(data)
+    ranges = _Ranges(data, comm if per_rank else None)
     tf = _transfer_function(s, ranges, color_spec, opacity_spec, demo_kind)
-    camera = _camera(s, data.bounds)
+    camera = _camera(s, _global_bounds(data, comm) if per_rank else data.bounds)
     if demo_kind is not None and s.camera == "outside" and s.zoom == 1.0:
         camera.zoom(DEMO_ZOOM[demo_kind])  # the demo's features fill the frame better
     if s.command == "simulate":
@@ -911,8 +937,7 @@ def _run(s):
 
         pieces = data.split(s.ranks) if isinstance(data, CurvilinearGrid) and s.ranks > 1 else data
     else:
-        comm = _launcher_comm()
-        pieces = data.split(comm.size)[comm.rank] if comm is not None else data
+        pieces = data if per_rank or comm is None else data.split(comm.size)[comm.rank]
     is_root = comm is None or comm.is_root()
     output = s.output
     overwrite = not s.no_clobber
