@@ -340,9 +340,10 @@ def _flag(p, name, help):
 
 def _add_reader_options(p):
     g = p.add_argument_group("reader options (passed to hybridvr.load only when given)")
+    from .io import FORMATS
+
     g.add_argument("--format", default=None, metavar="NAME",
-                   help="read as this format instead of the one the extension says (vtu, vtk, gmsh, xdmf, "
-                        "exodus, npy, raw, npz, hdf5, lammps, xyz, csv)")
+                   help=f"read as this format instead of the one the extension says ({', '.join(FORMATS)})")
     g.add_argument("--dims", default=None, metavar="NX,NY,NZ", help=".raw: nodes per axis (checked for .npy)")
     g.add_argument("--dtype", default=None, help=".raw: value type, e.g. <f4 (checked for .npy)")
     g.add_argument("--order", default=None, metavar="xyz|zyx", help="array axis order of .npy/.raw/HDF5 volumes")
