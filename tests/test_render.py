@@ -726,6 +726,26 @@ def test_memory_guard_defers_more_and_keeps_the_image():
     assert tight.stats["passes"] == -(-200 // hybridvr._core.STAGE3_WINDOW)
 
 
+def test_memory_guard_skips_the_exact_count_when_a_sample_of_items_fits_easily(monkeypatch):
+    import hybridvr._scheme as scheme
+
+    d = demo_tets(target_tets=60_000, seed=3)
+    mesh = hybridvr.UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"])
+    camera = Camera.fit(mesh.bounds)
+    camera.zoom(0.3)  # the mesh covers a tenth of the image: stage 1 needs far less than a dense store
+    kw = dict(width=96, height=96, samples=200, camera=camera)  # a dense store: 14.7 MB
+    free = hybridvr.render(mesh, "density", max_memory="20GB", **kw)
+    exact = scheme.stage1_threshold
+    calls = []
+    monkeypatch.setattr(scheme, "stage1_threshold", lambda *a: calls.append(a) or exact(*a))
+    roomy = hybridvr.render(mesh, "density", max_memory="20MB", **kw)  # a 10 MB budget: stage 1 fits 4x over
+    assert not calls and roomy.stats["ranks"][0]["stage1_threshold"] == 100
+    assert np.array_equal(roomy.rgba, free.rgba)
+    tight = hybridvr.render(mesh, "density", max_memory="1MB", **kw)
+    assert calls and tight.stats["ranks"][0]["stage1_threshold"] < 100
+    assert np.array_equal(tight.rgba, free.rgba)
+
+
 @pytest.mark.parametrize("value", ["lots", -5, 0, "3XB", 1.5, True])
 def test_bad_max_memory(value):
     with pytest.raises(InvalidParameterError, match=r"max_memory = .*, expected a positive number of bytes"):

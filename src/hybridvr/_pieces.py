@@ -5,7 +5,8 @@ cells for the direct path, kernel points for the kernel sampler) and offers:
 
 - ``stage1(store, stats, threshold)``: samples the items whose footprint holds at most
   `threshold` lattice points, keeps the others in ``deferred``;
-- ``all_footprints()``: screen boxes (n, 7) of every item (for the memory guard);
+- ``all_footprints(step=1)``: screen boxes (n, 7) of every `step`-th item (for the
+  memory guard), ``num_items`` their number;
 - ``footprints()``: screen boxes (n, 7) of the deferred items (for the image partition);
 - ``packet(which)``: deferred items ``which`` as a self-contained message;
 - ``unpack(message)``: the received items of a message (or None);
@@ -53,8 +54,12 @@ class MeshPiece:
         self.mesh = _mesh_arrays(self.camera_points, piece.points, piece.connectivity, piece.offsets,
                                  piece.cell_types, self.fields)
 
-    def all_footprints(self):
-        return _core.element_footprints(self.mesh, self.scene.core_frame, np.arange(self.piece.num_cells))
+    @property
+    def num_items(self):
+        return self.piece.num_cells
+
+    def all_footprints(self, step=1):
+        return _core.element_footprints(self.mesh, self.scene.core_frame, np.arange(0, self.num_items, step))
 
     def stage1(self, store, stats, threshold):
         s = self.scene
@@ -74,7 +79,13 @@ class MeshPiece:
         starts, stops = offsets[cells], offsets[cells + 1]
         lengths = stops - starts
         positions = np.arange(lengths.sum()) - np.repeat(np.cumsum(lengths) - lengths, lengths) + np.repeat(starts, lengths)
-        nodes, local = np.unique(self.piece.connectivity[positions], return_inverse=True)
+        used = self.piece.connectivity[positions]
+        # The nodes the cells use, in node order, and each use's index among them: a mark
+        # per piece node (linear; np.unique would sort or hash millions of entries).
+        marked = np.zeros(self.piece.num_points, dtype=bool)
+        marked[used] = True
+        nodes = np.flatnonzero(marked)
+        local = (np.cumsum(marked) - 1)[used]
         packet = {
             "el_camera": self.camera_points[nodes], "el_world": self.piece.points[nodes],
             "el_connectivity": local.astype(np.int64).ravel(),
@@ -132,8 +143,12 @@ class GridPiece:
         self.grid = _core.GridArrays(*self.axes, [v for v, _ in self.fields], [p for _, p in self.fields], self.closed)
         self.cells = [len(a) - 1 for a in self.axes]
 
-    def all_footprints(self):
-        bricks = np.arange(len(_core.grid_brick_ranges(self.grid)))
+    @property
+    def num_items(self):
+        return len(_core.grid_brick_ranges(self.grid))
+
+    def all_footprints(self, step=1):
+        bricks = np.arange(0, self.num_items, step)
         return _core.brick_footprints(self.grid, self.scene.core_frame, self.scene.world_basis, bricks)
 
     def stage1(self, store, stats, threshold):
@@ -211,8 +226,12 @@ class KernelPiece:
         k = self.scene.kernel
         return k["kernel"], k["epsilon"], k["min_radius"]
 
-    def all_footprints(self):
-        return _core.kernel_footprints(self.points, self.scene.core_frame, np.arange(len(self.radii)),
+    @property
+    def num_items(self):
+        return len(self.radii)
+
+    def all_footprints(self, step=1):
+        return _core.kernel_footprints(self.points, self.scene.core_frame, np.arange(0, self.num_items, step),
                                        self.scene.kernel["min_radius"])
 
     def stage1(self, store, stats, threshold):

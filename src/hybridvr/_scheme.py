@@ -109,11 +109,22 @@ class RankFrame:
         """Stage 1 with the paper's threshold, lowered (more items deferred to the
         memory-bounded stage 3) when stage 1's samples would not fit `store_budget`."""
         threshold = self.scene.large_element_samples
-        if store_budget is not None:
+        if store_budget is not None and not self._stage1_surely_fits(threshold, store_budget):
             threshold = stage1_threshold(self.sampler.all_footprints()[:, 6], threshold, store_budget,
                                          self.store.channels)
         self.stage1_threshold = threshold
         self.sampler.stage1(self.store, self.stats, threshold)
+
+    def _stage1_surely_fits(self, threshold, budget, probes=20_000, margin=1.5):
+        """Whether `margin` x the stage-1 store estimated from every k-th item (about
+        `probes` of them) fits `budget`: then the exact threshold (every item's footprint,
+        a fifth of stage 1's time for small elements) is not needed."""
+        step = max(1, self.sampler.num_items // probes)
+        if step == 1:
+            return False  # few items: the exact count is cheap
+        points = self.sampler.all_footprints(step)[:, 6]
+        estimate = float(points[(points > 0) & (points <= threshold)].sum()) * step
+        return margin * estimate * STORE_BYTES_PER_SAMPLE * self.store.channels <= budget
 
     @property
     def deferred(self):
@@ -130,7 +141,7 @@ class RankFrame:
     def footprint_units(self):
         """(deferred item, unit) pairs of every image unit each deferred item's box
         overlaps (see footprint_tiles; used by the relabelling and the exchange)."""
-        element, unit, _ = footprint_tiles(self.footprints, self.units.units_x, self.units.size)
+        element, unit = footprint_tiles(self.footprints, self.units.units_x, self.units.size)
         return element, unit
 
     def tile_work(self, grid, out):
@@ -183,14 +194,28 @@ class RankFrame:
         """{rank: indices into self.deferred} of the deferred items whose box overlaps
         that rank's image units (other ranks only)."""
         element, unit = self.footprint_units
+        if not len(element):
+            return {}
         owner = owner_of_unit[unit].astype(np.int64)
-        elsewhere = owner != self.rank
-        # One int64 key per (owner, element) pair: a 1-D sort, ordered by owner, then element.
-        keys = np.unique(owner[elsewhere] * max(len(self.deferred), 1) + element[elsewhere])
-        owners, elements = np.divmod(keys, max(len(self.deferred), 1))
-        ranks, starts = np.unique(owners, return_index=True)
-        groups = np.split(elements, starts[1:])
-        return {int(q): g for q, g in zip(ranks, groups)}
+        # An item's pairs are contiguous (footprint_tiles). Most items lie in one rank's
+        # units: their (owner, item) pairs are already unique; only the others are sorted.
+        starts = np.flatnonzero(np.r_[True, element[1:] != element[:-1]])
+        lo, hi = np.minimum.reduceat(owner, starts), np.maximum.reduceat(owner, starts)
+        items = element[starts]
+        single = (lo == hi) & (lo != self.rank)
+        spread = np.repeat(lo != hi, np.diff(np.r_[starts, len(element)]))
+        n = max(len(self.deferred), 1)
+        keys = np.unique(owner[spread] * n + element[spread])  # (owner, item) of items on several ranks
+        owners = np.concatenate([lo[single], keys // n])
+        elements = np.concatenate([items[single], keys % n])
+        keep = owners != self.rank
+        owners, elements = owners[keep], elements[keep]
+        # Group by owner (a stable sort keeps each group's items in increasing order for
+        # the single-rank ones; the few spread ones are appended after them, sorted too).
+        order = np.argsort(owners, kind="stable")
+        owners, elements = owners[order], elements[order]
+        ranks, first = np.unique(owners, return_index=True)
+        return {int(q): np.sort(g, kind="stable") for q, g in zip(ranks, np.split(elements, first[1:]))}
 
     def incoming(self, messages):
         """Merges received samples; keeps received items for stage 3."""
@@ -320,18 +345,16 @@ def tiles_of_ranks(owner_of_tile, size):
 
 def footprint_tiles(footprints, tiles_x, size=_core.TILE_SIZE):
     """The (element, tile) pairs of footprints (n, 7) [x0, x1, y0, y1, d0, d1, points]:
-    every tile each element's box overlaps, and 1 / (tiles it overlaps) per pair."""
-    valid = (footprints[:, 0] <= footprints[:, 1]) & (footprints[:, 2] <= footprints[:, 3])
-    index = np.flatnonzero(valid)
-    tx0, ty0 = footprints[index, 0] // size, footprints[index, 2] // size
-    nx = footprints[index, 1] // size - tx0 + 1
-    ny = footprints[index, 3] // size - ty0 + 1
-    count = nx * ny
-    element = np.repeat(index, count)
-    k = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-    dx, dy = k % np.repeat(nx, count), k // np.repeat(nx, count)
-    tile = (np.repeat(ty0, count) + dy) * tiles_x + np.repeat(tx0, count) + dx
-    return element, tile.astype(np.int64), 1.0 / np.repeat(count, count)
+    every tile (of `size` pixels, `tiles_x` a row) each element's box overlaps, in
+    element order, so each element's pairs are contiguous.
+
+    Examples
+    --------
+    >>> fp = np.array([[0, 20, 0, 5, 0, 0, 1], [3, 2, 0, 0, 0, 0, 0], [40, 40, 17, 17, 0, 0, 1]])
+    >>> [a.tolist() for a in footprint_tiles(fp, tiles_x=3)]
+    [[0, 0, 2], [0, 1, 5]]
+    """
+    return _core.footprint_units(np.ascontiguousarray(footprints, dtype=np.int64).reshape(-1, 7), tiles_x, size)
 
 
 def tile_blocks(image, tiles, tiles_x, size=_core.TILE_SIZE):

@@ -36,6 +36,27 @@ nb::tuple sample_list(const SampleStore& store) {
   return nb::make_tuple(to_numpy(std::move(where), {n, 3}), to_numpy(std::move(values), {n, size_t(c)}));
 }
 
+/// The (item, unit) pairs of every unit x unit pixel block (units_x a row) each
+/// footprint's box overlaps, in item order (see hybridvr._scheme.footprint_tiles).
+nb::tuple footprint_units(const CArray<int64_t, nb::shape<-1, 7>>& footprints, int64_t units_x, int64_t unit) {
+  if (unit < 1 || units_x < 1) throw std::invalid_argument("footprint_units: unit and units_x must be >= 1");
+  const int64_t n = int64_t(footprints.shape(0));
+  const int64_t* fp = footprints.data();
+  std::vector<int64_t> items, units;
+  {
+    nb::gil_scoped_release release;
+    items.reserve(size_t(n)), units.reserve(size_t(n));
+    for (int64_t i = 0; i < n; ++i) {
+      const int64_t* f = fp + 7 * i;
+      if (f[0] > f[1] || f[2] > f[3]) continue;  // an empty box (culled item)
+      for (int64_t uy = f[2] / unit; uy <= f[3] / unit; ++uy)
+        for (int64_t ux = f[0] / unit; ux <= f[1] / unit; ++ux) items.push_back(i), units.push_back(uy * units_x + ux);
+    }
+  }
+  const size_t m = items.size();
+  return nb::make_tuple(to_numpy(std::move(items), {m}), to_numpy(std::move(units), {m}));
+}
+
 nb::tuple extract(const SampleStore& store, const CArray<int32_t, nb::ndim<1>>& tiles) {
   std::vector<int32_t> list(tiles.data(), tiles.data() + tiles.size());
   std::vector<int64_t> runs, cand_ints;
@@ -109,6 +130,9 @@ void bind_store(nb::module_& m) {
       .def("release", [](SampleStore& s, const CArray<int32_t, nb::ndim<1>>& tiles) {
         s.release(std::vector<int32_t>(tiles.data(), tiles.data() + tiles.size()));
       }, nb::arg("tiles"), "Frees the bricks of `tiles`.");
+  m.def("footprint_units", &footprint_units, nb::arg("footprints"), nb::arg("units_x"), nb::arg("unit"),
+        "(item, unit) int64 arrays: every unit x unit pixel block each footprint (n, 7) box overlaps, "
+        "item by item (units row-major, units_x a row).");
   m.attr("TILE_SIZE") = kTileSize;
   m.attr("QUARTER_SIZE") = kQuarterSize;
   m.attr("CHUNK_DEPTH") = kChunkDepth;
