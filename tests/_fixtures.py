@@ -215,7 +215,7 @@ def rasterize(frame, mesh, fields, per_node, *, large=100, nearest=False, table=
     core_frame = frame.as_core_dict()
     if opacity_channel is None:
         opacity_channel = len(fields) - 1
-    deferred, stats1 = _core.rasterize_stage1(store, arrays, core_frame, large, nearest,
+    deferred, stats1, _ = _core.rasterize_stage1(store, arrays, core_frame, large, nearest,
                                               np.ascontiguousarray(table, dtype=np.float32),
                                               domain, opacity_channel, first_global_id)
     if tiles is None:

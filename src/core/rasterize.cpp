@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include "cells/geometry.h"
 #include "cancel.h"
@@ -316,8 +317,12 @@ void sample_by_tiles(const MeshView& mesh, const Frame& frame, const std::vector
 /// Stage-3 items of the rasterizer: elements of one mesh.
 class RasterWork : public Stage3Work {
  public:
-  RasterWork(const MeshView& mesh, const Frame& frame, std::vector<int64_t> elements)
+  RasterWork(const MeshView& mesh, const Frame& frame, std::vector<int64_t> elements, std::vector<Footprint> given)
       : mesh_(mesh), frame_(frame), space_(column_space(frame)), elements_(std::move(elements)) {
+    if (!given.empty()) {
+      footprints = std::move(given);
+      return;
+    }
     footprints.resize(elements_.size());
 #pragma omp parallel for schedule(static, 256)
     for (int64_t i = 0; i < int64_t(elements_.size()); ++i)
@@ -347,8 +352,10 @@ class RasterWork : public Stage3Work {
 }  // namespace
 
 std::unique_ptr<Stage3Work> raster_stage3_work(const MeshView& mesh, const Frame& frame,
-                                               std::vector<int64_t> elements) {
-  return std::make_unique<RasterWork>(mesh, frame, std::move(elements));
+                                               std::vector<int64_t> elements, std::vector<Footprint> footprints) {
+  if (!footprints.empty() && footprints.size() != elements.size())
+    throw std::invalid_argument("raster_stage3_work: one footprint per element expected");
+  return std::make_unique<RasterWork>(mesh, frame, std::move(elements), std::move(footprints));
 }
 
 Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e, int64_t large_element_samples) {
@@ -360,7 +367,8 @@ Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e,
 }
 
 std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame, const RasterOptions& options,
-                                      SampleStore& store, RasterStats& stats) {
+                                      SampleStore& store, RasterStats& stats,
+                                      std::vector<Footprint>* deferred_footprints) {
   const int64_t m = mesh.num_cells;
   std::vector<Footprint> fps(m);
 #pragma omp parallel for schedule(static, 4096)
@@ -371,7 +379,10 @@ std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame, 
   for (int64_t e = 0; e < m; ++e) {
     switch (fps[e].status) {
       case Footprint::Small: small.push_back(e), small_fps.push_back(fps[e]); break;
-      case Footprint::Large: deferred.push_back(e); break;
+      case Footprint::Large:
+        deferred.push_back(e);
+        if (deferred_footprints) deferred_footprints->push_back(fps[e]);
+        break;
       case Footprint::Culled: ++stats.elements_culled; break;
       case Footprint::Degenerate: ++stats.elements_skipped_degenerate; break;
       case Footprint::Unsupported: ++stats.elements_unsupported; break;

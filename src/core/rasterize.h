@@ -41,10 +41,11 @@ struct RasterStats {
 };
 
 /// Stage 1: samples the small elements of `mesh` into `store`; returns the local indices
-/// of the deferred large elements, in order.
+/// of the deferred large elements, in order (and their footprints, if asked for: the
+/// image partition and stage 3 need them, and they cost as much as a fifth of stage 1).
 std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame,
                                       const RasterOptions& options, SampleStore& store,
-                                      RasterStats& stats);
+                                      RasterStats& stats, std::vector<Footprint>* deferred_footprints = nullptr);
 
 /// Stage 3: samples `elements` of `mesh` over the tiles listed in `own_tiles` only.
 /// Returns, per element, 1 if it filled a sample here (deferred elements that fill none
@@ -52,9 +53,11 @@ std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame,
 std::vector<uint8_t> rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
                                       const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats);
 
-/// Elements of `mesh` as stage-3 work for stage3_composite (the mesh must outlive it).
+/// Elements of `mesh` as stage-3 work for stage3_composite (the mesh must outlive it);
+/// their footprints are computed unless given (one per element, as stage 1 returns them).
 std::unique_ptr<Stage3Work> raster_stage3_work(const MeshView& mesh, const Frame& frame,
-                                               std::vector<int64_t> elements);
+                                               std::vector<int64_t> elements,
+                                               std::vector<Footprint> footprints = {});
 
 /// Adds the nearest-rule candidates of `elements` (which contain no sample) to the store.
 void add_nearest_candidates(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,

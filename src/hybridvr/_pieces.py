@@ -63,13 +63,13 @@ class MeshPiece:
 
     def stage1(self, store, stats, threshold):
         s = self.scene
-        self.deferred, core_stats = _core.rasterize_stage1(
+        self.deferred, core_stats, self._deferred_footprints = _core.rasterize_stage1(
             store, self.mesh, s.core_frame, threshold, s.nearest, s.tables.opacity_table,
             s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
         _count(stats, core_stats, "stage1")
 
     def footprints(self):
-        return _core.element_footprints(self.mesh, self.scene.core_frame, self.deferred)
+        return self._deferred_footprints
 
     def packet(self, which):
         """The deferred elements `which` as a self-contained mesh: camera and world
@@ -118,7 +118,7 @@ class MeshPiece:
 
     def works(self, received):
         frame = self.scene.core_frame
-        return [_core.raster_work(self.mesh, frame, self.deferred)] + \
+        return [_core.raster_work(self.mesh, frame, self.deferred, self._deferred_footprints)] + \
             [_core.raster_work(mesh, frame, np.arange(count, dtype=np.int64)) for _, (mesh, count) in received]
 
     def add_nearest_candidates(self, store, elements):

@@ -1,10 +1,12 @@
 // The 3D rasterization sampler: stage 1, stage 3, and the single-tet test hook.
+#include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
 #include <nanobind/stl/unique_ptr.h>
 #include <nanobind/stl/vector.h>
 
 #include <limits>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -92,9 +94,12 @@ nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
   const Frame frame = frame_from_dict(frame_dict);
   const RasterOptions options = options_from(large_element_samples, nearest, opacity_table, opacity_domain, opacity_channel);
   RasterStats stats;
-  std::vector<int64_t> deferred = run_cancellable([&] { return rasterize_stage1(view, frame, options, store, stats); });
+  std::vector<Footprint> fps;
+  std::vector<int64_t> deferred =
+      run_cancellable([&] { return rasterize_stage1(view, frame, options, store, stats, &fps); });
   const size_t n = deferred.size();
-  return nb::make_tuple(to_numpy(std::move(deferred), {n}), stats_dict(stats));
+  return nb::make_tuple(to_numpy(std::move(deferred), {n}), stats_dict(stats),
+                        footprint_rows(n, [&](int64_t i) { return fps[i]; }));
 }
 
 nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
@@ -109,9 +114,17 @@ nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
   return nb::make_tuple(to_numpy(std::move(wrote), {n}), stats_dict(stats));
 }
 
-std::unique_ptr<Stage3Work> work(const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements) {
+std::unique_ptr<Stage3Work> work(const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
+                                 std::optional<CArray<int64_t, nb::shape<-1, 7>>> footprints) {
   const MeshView view = mesh.view(0);
-  return raster_stage3_work(view, frame_from_dict(frame_dict), checked_elements(elements, view, "raster_work"));
+  std::vector<int64_t> list = checked_elements(elements, view, "raster_work");
+  std::vector<Footprint> given;
+  if (footprints) {
+    if (footprints->shape(0) != list.size())
+      throw std::invalid_argument("raster_work: footprints must have one row per element");
+    given = footprints_from_rows(footprints->data(), list.size());
+  }
+  return raster_stage3_work(view, frame_from_dict(frame_dict), std::move(list), std::move(given));
 }
 
 nb::dict nearest(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
@@ -159,12 +172,15 @@ void bind_raster(nb::module_& m) {
   m.def("rasterize_stage1", &stage1, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"),
         nb::arg("large_element_samples"), nb::arg("nearest"), nb::arg("opacity_table"), nb::arg("opacity_domain"),
         nb::arg("opacity_channel"), nb::arg("first_global_id"),
-        "Stage 1: samples small elements into store; returns (deferred element indices, stats).");
+        "Stage 1: samples small elements into store; returns (deferred element indices, stats, their "
+        "footprints (n, 7) as element_footprints gives them).");
   m.def("rasterize_stage3", &stage3, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("tiles"),
         "Stage 3: samples `elements` over the listed tiles only; returns (wrote (n,) uint8 per element, stats).");
-  m.def("raster_work", &work, nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"), nb::keep_alive<0, 1>(),
-        "Elements of `mesh` as stage-3 work for composite(..., works=[...]).");
+  m.def("raster_work", &work, nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
+        nb::arg("footprints").none() = nb::none(), nb::keep_alive<0, 1>(),
+        "Elements of `mesh` as stage-3 work for composite(..., works=[...]); `footprints` (n, 7), as "
+        "rasterize_stage1 returns them for its deferred elements, saves computing them again.");
   m.def("add_nearest_candidates", &nearest, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("opacity_channel"), nb::arg("first_global_id"),
         "Adds nearest-rule candidates for `elements` (elements that contain no sample).");

@@ -72,6 +72,18 @@ auto run_cancellable(F&& f) {
 template <class F>
 auto footprint_rows(size_t n, F&& footprint_of);
 
+/// Footprints from n rows [x0, x1, y0, y1, d0, d1, lattice points] (footprint_rows'
+/// layout); a row with points is Large (a deferred item), one without Culled.
+inline std::vector<Footprint> footprints_from_rows(const int64_t* rows, size_t n) {
+  std::vector<Footprint> out(n);
+  for (size_t i = 0; i < n; ++i) {
+    const int64_t* r = rows + 7 * i;
+    out[i] = Footprint{int32_t(r[0]), int32_t(r[1]), int32_t(r[2]), int32_t(r[3]), int32_t(r[4]), int32_t(r[5]), r[6],
+                       r[6] > 0 ? Footprint::Large : Footprint::Culled};
+  }
+  return out;
+}
+
 /// Wraps a std::vector in a numpy array that owns it.
 template <class T>
 nb::ndarray<nb::numpy, T> to_numpy(std::vector<T>&& v, std::initializer_list<size_t> shape) {

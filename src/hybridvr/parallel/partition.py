@@ -37,6 +37,7 @@ REACH = 3  # parts trade tiles with the parts up to this far along the curve
 MIN_PROBE_RAYS = 16384  # probe rays in a frame: this many (fewer for few parts), and
 PROBE_RAYS_PER_PART = 32  # at least this many per part
 MAX_PROBE_SPACING = 16  # pixels between probe rays, at most (one tile)
+PROBED_ITEMS_PER_RAY = 64  # a rank with more elements than this per probe ray probes every k-th
 BATCH = 1 << 20  # (item, probe ray) pairs per numpy batch
 
 # Tets of each cell type (VTK node order), for the probes: the rasterizer samples the
@@ -144,7 +145,7 @@ class ProbeGrid:
             width = nx[item]
             yield item, (fy[item] + k // width) * self.rays_x + fx[item] + k % width
 
-    def deposit(self, out, ray, z_lo, z_hi, alpha, beta, kappa_of):
+    def deposit(self, out, ray, z_lo, z_hi, alpha, beta, kappa_of, weight=1.0):
         """Adds segments [z_lo, z_hi] (camera depth) along probe rays `ray` into `out`
         (counts, then optical depths, each of `size`): the slices inside each segment per
         window and their optical depth, the opacity value along a segment being
@@ -171,8 +172,8 @@ class ProbeGrid:
         # Overlapping items (kappa_of None) add up values: the sample's value is their mean.
         tau = slices * (value if kappa_of is None else kappa_of(value) * self.secant[r] * (f.dz / self.unit_distance))
         cell = r * self.bins + depth_bin
-        out[0] += np.bincount(cell, weights=slices, minlength=self.size)
-        out[1] += np.bincount(cell, weights=tau, minlength=self.size)
+        out[0] += np.bincount(cell, weights=slices * weight, minlength=self.size)
+        out[1] += np.bincount(cell, weights=tau * weight, minlength=self.size)
         if kappa_of is None:
             # Overlapping chords: a slice of the bin is outside a chord of l slices placed
             # at random with probability 1 - l / L; the third array sums -ln of that.
@@ -237,6 +238,12 @@ def _probe_mesh(sampler, scene, footprints, grid, out):
     piece = sampler.piece
     spans, count = grid.ray_spans(footprints)
     hit = np.flatnonzero(count)  # deferred items with a probe ray in their box
+    # Millions of elements a rank (10 M tets on 2 ranks): every k-th hit, counted k
+    # times, predicts the per-tile work as well (each ray still crosses 64+ of them) for
+    # a k-th of the numpy work.
+    step = max(1, len(hit) // (PROBED_ITEMS_PER_RAY * grid.rays_x * grid.rays_y))
+    weight = len(hit) / max(1, len(hit[::step]))
+    hit = hit[::step]
     cells = sampler.deferred[hit]
     values, per_node = sampler.fields[scene.opacity_channel]
     values = np.asarray(values, dtype=np.float64)
@@ -256,13 +263,13 @@ def _probe_mesh(sampler, scene, footprints, grid, out):
     for nodes, owner in groups:
         nodes = nodes.T  # (4, m)
         node_values = values[nodes] if per_node else values[sampler.deferred[owner]][None]
-        _cast_tets([c[nodes] for c in camera], node_values, spans[:, owner], count[owner], grid, out)
+        _cast_tets([c[nodes] for c in camera], node_values, spans[:, owner], count[owner], grid, out, weight)
 
 
 FACES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))  # the face opposite each vertex
 
 
-def _cast_tets(xyz, node_values, spans, count, grid, out):
+def _cast_tets(xyz, node_values, spans, count, grid, out, weight=1.0):
     """Probe rays through tets with camera-space vertex coordinates xyz = (x, y, z), each
     (4, m); node_values (4, m), or (1, m) for a cell value."""
     # Barycentric coordinate i as a linear function nx x + ny y + nz z - c (1 at vertex i,
@@ -303,7 +310,7 @@ def _cast_tets(xyz, node_values, spans, count, grid, out):
                     vi = node_values[i, item]
                     alpha += A * vi
                     beta += B * vi
-        grid.deposit(out, ray, z_lo, z_hi, alpha, beta, grid.kappa_of)
+        grid.deposit(out, ray, z_lo, z_hi, alpha, beta, grid.kappa_of, weight)
 
 
 def _probe_kernel(sampler, scene, footprints, grid, out):
