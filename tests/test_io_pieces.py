@@ -71,14 +71,19 @@ pytest.importorskip("mpi4py")
 MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
 
 
+def render_file_under_mpiexec(path, out, ranks=3):
+    """Runs tests/scripts/render_file.py on `path` under mpiexec; the image goes to `out`."""
+    script = Path(__file__).parent / "scripts" / "render_file.py"
+    run = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, str(script), str(path), str(out)],
+                         capture_output=True, text=True, timeout=120, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert run.returncode == 0, run.stderr
+
+
 @pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
 @pytest.mark.parametrize("kind", ["vtu", "npy"])
 def test_per_rank_reads_under_mpiexec(files, kind, tmp_path):
     out = tmp_path / "image.npy"
-    script = Path(__file__).parent / "scripts" / "render_file.py"
-    run = subprocess.run([MPIEXEC, "-n", "3", sys.executable, str(script), str(files[kind]), str(out)],
-                         capture_output=True, text=True, timeout=120, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    assert run.returncode == 0, run.stderr
+    render_file_under_mpiexec(files[kind], out)
     whole = hybridvr.load(files[kind])
     assert np.load(out).tobytes() == hybridvr.render(whole, **KW).rgba.tobytes()
     ranks = json.loads(Path(str(out) + ".json").read_text())
@@ -220,10 +225,7 @@ def test_nifti_ranks_read_only_their_block(tmp_path):
 @pytest.mark.parametrize("kind", ["grid", "cloud"])
 def test_hdf5_per_rank_reads_under_mpiexec(block_files, kind, tmp_path):
     out = tmp_path / "image.npy"
-    script = Path(__file__).parent / "scripts" / "render_file.py"
-    run = subprocess.run([MPIEXEC, "-n", "3", sys.executable, str(script), str(block_files[kind]), str(out)],
-                         capture_output=True, text=True, timeout=120, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    assert run.returncode == 0, run.stderr
+    render_file_under_mpiexec(block_files[kind], out)
     whole = hybridvr.load(block_files[kind])
     serial = hybridvr.render(whole, **KW).rgba
     if kind == "grid":
