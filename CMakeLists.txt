@@ -26,6 +26,7 @@ add_library(hybridvr_core STATIC
   src/core/kernel.cpp
   src/core/composite.cpp
   src/core/stage3.cpp
+  src/core/probe.cpp
 )
 target_include_directories(hybridvr_core PUBLIC src/core)
 set_target_properties(hybridvr_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -48,6 +49,7 @@ nanobind_add_module(_core NB_STATIC NOMINSIZE ${HYBRIDVR_STRIP}
   src/core/bindings/bind_composite.cpp
   src/core/bindings/bind_rectilinear.cpp
   src/core/bindings/bind_kernel.cpp
+  src/core/bindings/bind_probe.cpp
 )
 target_link_libraries(_core PRIVATE hybridvr_core)
 install(TARGETS _core LIBRARY DESTINATION hybridvr)

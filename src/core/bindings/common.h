@@ -24,6 +24,7 @@ void bind_raster(nb::module_& m);
 void bind_composite(nb::module_& m);
 void bind_rectilinear(nb::module_& m);
 void bind_kernel(nb::module_& m);
+void bind_probe(nb::module_& m);
 
 /// Frame from ViewFrame.as_core_dict().
 inline Frame frame_from_dict(const nb::dict& d) {

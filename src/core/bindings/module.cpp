@@ -13,4 +13,5 @@ NB_MODULE(_core, m) {
   hybridvr::bindings::bind_composite(m);
   hybridvr::bindings::bind_rectilinear(m);
   hybridvr::bindings::bind_kernel(m);
+  hybridvr::bindings::bind_probe(m);
 }
