@@ -363,8 +363,9 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
             total = comm.allreduce([piece.field(spec).values.size for piece in pieces], "sum")
             raise FieldError(f"field {spec!r}: no finite value in {total} values")
         ranges.append((lo, hi))
-    lows = comm.allreduce([np.array(piece.bounds[0::2]) for piece in pieces], "min")
-    highs = comm.allreduce([np.array(piece.bounds[1::2]) for piece in pieces], "max")
+    piece_bounds = [np.array(piece.bounds) for piece in pieces]  # once: a pass over every coordinate
+    lows = comm.allreduce([b[0::2] for b in piece_bounds], "min")
+    highs = comm.allreduce([b[1::2] for b in piece_bounds], "max")
     bounds = tuple(float(v) for pair in zip(lows, highs) for v in pair)
     counts = comm.allgather([piece.num_cells for piece in pieces])
     first_ids = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
