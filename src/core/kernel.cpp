@@ -61,11 +61,12 @@ Splat load_splat(const KernelPoints& points, int64_t i, double R) {
   return sp;
 }
 
-/// Lattice indices k whose coordinate (k - offset) * scale may lie within `center` +- r:
-/// the solved range widened by one (the exact distance test decides), clamped to
-/// [first, last] in double before the int conversion.
-inline void index_range(double center, double r, double offset, double scale, int first, int last, int& lo, int& hi) {
-  const double a = offset + (center - r) / scale, b = offset + (center + r) / scale;
+/// Lattice indices k whose coordinate (k - offset) * scale may lie within `center` +- r
+/// (inv_scale = 1 / scale): the solved range widened by one (the exact distance test
+/// decides), clamped to [first, last] in double before the int conversion.
+inline void index_range(double center, double r, double offset, double inv_scale, int first, int last, int& lo,
+                        int& hi) {
+  const double a = offset + (center - r) * inv_scale, b = offset + (center + r) * inv_scale;
   auto clamp = [&](double k) { return std::min(last + 1.0, std::max(first - 1.0, k)); };
   lo = std::max(first, int(clamp(std::floor(std::min(a, b)) - 1.0)));
   hi = std::min(last, int(clamp(std::ceil(std::max(a, b)) + 1.0)));
@@ -77,12 +78,13 @@ inline float to_total(double v) { return v == v ? float(v) : std::numeric_limits
 /// The per-item kernel: adds point `sp`'s contributions to the samples of `rect` (a
 /// region one thread owns) in slices [d0, d1]. Each slice, row and column range is
 /// bounded by the sphere's cross-section; whether a sample counts is decided only by
-/// d / R < 1, with d from the sample's position as ColumnSpace::sample_point puts it.
+/// d^2 < R^2, with d from the sample's position as ColumnSpace::sample_point puts it
+/// (its weight then takes D = sqrt(d^2) / R).
 template <class W>
 bool splat_point(const Splat& sp, const W& weight, const ColumnSpace& space, const PixelRect& rect, int d0, int d1,
                  SampleStore& store, SampleCounts& counts, const int* ray_end = nullptr) {
   if (!(sp.R > 0.0)) return false;
-  const double R2 = sp.R * sp.R;
+  const double R2 = sp.R * sp.R, inv_R = 1.0 / sp.R;
   const int nc = sp.channels;
   bool updated = false;
   for (int s = d0; s <= d1; ++s) {
@@ -91,20 +93,24 @@ bool splat_point(const Splat& sp, const W& weight, const ColumnSpace& space, con
     if (!(std::fabs(dz) < sp.R)) continue;  // then d >= |dz| >= R for every sample here
     const double r_slice = std::sqrt(std::max(0.0, R2 - dz * dz));
     const double lateral = space.perspective ? z : 1.0;  // camera x = ax(w) * lateral
+    // Two divisions a slice, not two a row (the ranges are widened by one anyway).
+    const double inv_x = 1.0 / (space.ax_scale * lateral), inv_y = 1.0 / (space.ay_scale * lateral);
     int h0, h1;
-    index_range(sp.c[1], r_slice, space.ay_offset, space.ay_scale * lateral, rect.y0, rect.y1, h0, h1);
+    index_range(sp.c[1], r_slice, space.ay_offset, inv_y, rect.y0, rect.y1, h0, h1);
     const int chunk = s / kChunkDepth, d_local = s % kChunkDepth;
     for (int h = h0; h <= h1; ++h) {
       const double dy = space.ay(h) * lateral - sp.c[1];
       const double r_row = std::sqrt(std::max(0.0, R2 - dz * dz - dy * dy));
       int w0, w1;
-      index_range(sp.c[0], r_row, space.ax_offset, space.ax_scale * lateral, rect.x0, rect.x1, w0, w1);
+      index_range(sp.c[0], r_row, space.ax_offset, inv_x, rect.x0, rect.x1, w0, w1);
       for (int w = w0; w <= w1; ++w) {
         if (ray_end && s >= ray_end[(h % kTileSize) * kTileSize + w % kTileSize]) continue;
         double p[3];
         space.sample_point(w, h, s, p);
         const double ex = p[0] - sp.c[0], ey = p[1] - sp.c[1], ez = p[2] - sp.c[2];
-        const double wgt = weight(std::sqrt(ex * ex + ey * ey + ez * ez) / sp.R);
+        const double d2 = ex * ex + ey * ey + ez * ez;
+        if (!(d2 < R2)) continue;  // outside the sphere: no square root, no division
+        const double wgt = weight(std::sqrt(d2) * inv_R);
         if (!(wgt > 0.0)) continue;
         float totals[kMaxStoreChannels];
         for (int ch = 0; ch < nc; ++ch) totals[ch] = to_total(wgt * sp.dv[ch]);
