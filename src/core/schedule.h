@@ -32,19 +32,21 @@ struct SampleCounts {
 /// (and get visited twice) than with one-tile regions.
 constexpr int kBinTiles = 8;
 
-/// Orders items [first, last) (in increasing index order) by (d0, index): a stable
-/// counting sort on d0, linear where a comparison sort of millions of items is not.
-inline void sort_by_first_slice(const std::vector<Footprint>& fps, int64_t* first, int64_t* last) {
+/// Orders [first, last) by the integer key(x) (a first slice), keeping the present order
+/// among equal keys: a counting sort, linear where a comparison sort of millions of
+/// items is not.
+template <class T, class Key>
+void stable_sort_by_slice(T* first, T* last, Key&& key) {
   const int64_t n = last - first;
   if (n < 2) return;
-  int lo = fps[first[0]].d0, hi = lo;
-  for (const int64_t* p = first; p != last; ++p) lo = std::min(lo, fps[*p].d0), hi = std::max(hi, fps[*p].d0);
+  int lo = key(first[0]), hi = lo;
+  for (const T* p = first; p != last; ++p) lo = std::min(lo, key(*p)), hi = std::max(hi, key(*p));
   if (lo == hi) return;
   std::vector<int64_t> offset(static_cast<size_t>(hi - lo) + 2, 0);
-  std::vector<int64_t> sorted(static_cast<size_t>(n));
-  for (const int64_t* p = first; p != last; ++p) ++offset[size_t(fps[*p].d0 - lo) + 1];
+  std::vector<T> sorted(static_cast<size_t>(n));
+  for (const T* p = first; p != last; ++p) ++offset[size_t(key(*p) - lo) + 1];
   for (size_t d = 1; d < offset.size(); ++d) offset[d] += offset[d - 1];
-  for (const int64_t* p = first; p != last; ++p) sorted[size_t(offset[size_t(fps[*p].d0 - lo)]++)] = *p;
+  for (const T* p = first; p != last; ++p) sorted[size_t(offset[size_t(key(*p) - lo)]++)] = *p;
   std::copy(sorted.begin(), sorted.end(), first);
 }
 
@@ -80,7 +82,9 @@ void sample_by_regions(const std::vector<Footprint>& fps, int tiles_x, int tiles
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps, updates)
   for (int region = 0; region < num_regions; ++region) {
     const int rx0 = (region % regions_x) * region_px, ry0 = (region / regions_x) * region_px;
-    sort_by_first_slice(fps, binned.data() + start[region], binned.data() + start[region + 1]);
+    // Binned in index order, so this is (d0, index) order.
+    stable_sort_by_slice(binned.data() + start[region], binned.data() + start[region + 1],
+                         [&](int64_t i) { return fps[i].d0; });
     SampleCounts counts;
     for (int64_t k = start[region]; k < start[region + 1]; ++k) {
       if (cancel_requested()) break;  // Ctrl-C: the caller raises once the loop is done

@@ -57,10 +57,8 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
     const int tile = tiles[slot];
     const int tx0 = (tile % tiles_x) * kTileSize, ty0 = (tile / tiles_x) * kTileSize;
     const auto first = refs.begin() + start[slot], last = refs.begin() + start[slot + 1];
-    std::sort(first, last, [&](const ItemRef& a, const ItemRef& b) {
-      const int da = footprint(a).d0, db = footprint(b).d0;
-      return da != db ? da < db : (a.work != b.work ? a.work < b.work : a.item < b.item);
-    });
+    // Binned in (work, item) order, so this is (d0, work, item) order.
+    stable_sort_by_slice(&*first, &*first + (last - first), [&](const ItemRef& r) { return footprint(r).d0; });
     // The pixel rectangles this rank samples: the tile, or its own quarters.
     PixelRect parts[4];
     int num_parts = 0;
