@@ -58,7 +58,8 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
     const int tx0 = (tile % tiles_x) * kTileSize, ty0 = (tile / tiles_x) * kTileSize;
     const auto first = refs.begin() + start[slot], last = refs.begin() + start[slot + 1];
     // Binned in (work, item) order, so this is (d0, work, item) order.
-    stable_sort_by_slice(&*first, &*first + (last - first), [&](const ItemRef& r) { return footprint(r).d0; });
+    stable_sort_by_slice(refs.data() + start[slot], refs.data() + start[slot + 1],
+                         [&](const ItemRef& r) { return footprint(r).d0; });
     // The pixel rectangles this rank samples: the tile, or its own quarters.
     PixelRect parts[4];
     int num_parts = 0;
