@@ -73,7 +73,8 @@ class ImageUnits:
         its quarters among them (15: all, as for whole tiles)."""
         units = np.asarray(units, dtype=np.int64)
         if not self.quarters:
-            return np.unique(units).astype(np.int32), np.full(len(np.unique(units)), 15, np.uint8)
+            tiles = np.unique(units).astype(np.int32)
+            return tiles, np.full(len(tiles), 15, np.uint8)
         uy, ux = np.divmod(units, self.units_x)
         tile = (uy // 2) * self.tiles_x + ux // 2
         bit = np.left_shift(1, 2 * (uy % 2) + ux % 2)
@@ -210,8 +211,7 @@ class RankFrame:
         elements = np.concatenate([items[single], keys % n])
         keep = owners != self.rank
         owners, elements = owners[keep], elements[keep]
-        # Group by owner (a stable sort keeps each group's items in increasing order for
-        # the single-rank ones; the few spread ones are appended after them, sorted too).
+        # Group by owner; each group in increasing item order (the packets' order).
         order = np.argsort(owners, kind="stable")
         owners, elements = owners[order], elements[order]
         ranks, first = np.unique(owners, return_index=True)
