@@ -492,17 +492,17 @@ UNIT_CELLS = {
 ARRAY_CORRUPTIONS = ["value", "value", "dtype", "shape", "empty", "list"]
 
 
-def one_of(draw, valid, corruptions, label, weight=5):
+def one_of(draw, valid, corruptions, weight=5):
     """None (`weight` times as likely as each corruption) or one name from `corruptions`;
     `valid` is what the draw is called when nothing is corrupted."""
-    choice = draw(st.sampled_from([valid] * weight + list(corruptions)), label=label)
+    choice = draw(st.sampled_from([valid] * weight + list(corruptions)))
     return None if choice == valid else choice
 
 
-def corrupt(rng, array, draw, label, *, index=False):
+def corrupt(rng, array, draw, *, index=False):
     """`array` with one corruption of its values (NaN, inf, out-of-range indices ...),
     dtype, shape, size, or given as nested lists (which must work like the array)."""
-    how = draw(st.sampled_from(ARRAY_CORRUPTIONS), label=label)
+    how = draw(st.sampled_from(ARRAY_CORRUPTIONS))
     array = np.asarray(array)
     if how == "value" and array.size:
         if index:
@@ -551,9 +551,9 @@ def field_values(rng, shape, draw):
     return values
 
 
-def coordinates(draw, array, label):
+def coordinates(draw, array):
     """`array` as is, or scaled and moved (tiny cells far from the origin and the like)."""
-    if draw(st.integers(0, 3), label=label):
+    if draw(st.integers(0, 3)):
         return array
     scale, offset = draw(st.sampled_from(FRAMES))
     return array * scale + offset
@@ -621,9 +621,9 @@ def fields_to_render(draw, make):
     """field= and sometimes opacity_field= for render: one of the data's fields, the
     default (None), or a field it lacks."""
     names = [None] + make.fields * 3 + ["missing:x"]
-    options = {"field": draw(st.sampled_from(names), label="field")}
+    options = {"field": draw(st.sampled_from(names))}
     if draw(st.integers(0, 3)) == 0:
-        options["opacity_field"] = draw(st.sampled_from(names), label="opacity_field")
+        options["opacity_field"] = draw(st.sampled_from(names))
     return options
 
 
@@ -633,7 +633,7 @@ def meshes(draw):
     or random connectivity over random points), from meshio-style blocks or the VTK
     layout, extreme but valid (scaled, degenerate, duplicate or unused points) or
     with one corruption."""
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1), label="seed"))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     names = draw(st.lists(st.sampled_from(list(CELL_BLOCKS)), min_size=1, max_size=4, unique=True))
     counts = {name: draw(st.integers(1 if i == 0 else 0, 3)) for i, name in enumerate(names)}
     if draw(st.integers(0, 3)) == 0:  # random connectivity: tangled, inverted and degenerate cells
@@ -651,7 +651,7 @@ def meshes(draw):
                 points.append(corners + rng.normal(scale=0.1, size=corners.shape))
             cells[name] = np.array(block, dtype=np.int64).reshape(m, CELL_BLOCKS[name][1])
         points = np.concatenate(points)
-    extreme = one_of(draw, "plain", ["all-same", "flat", "duplicates", "collapsed-cells", "unused-nodes"], "extreme")
+    extreme = one_of(draw, "plain", ["all-same", "flat", "duplicates", "collapsed-cells", "unused-nodes"])
     if extreme == "all-same":
         points[:] = points[0]
     elif extreme == "flat":
@@ -664,20 +664,20 @@ def meshes(draw):
         cells = {k: np.repeat(v[:, :1], v.shape[1], axis=1) for k, v in cells.items()}
     elif extreme == "unused-nodes":
         points = np.concatenate([points, rng.uniform(-50, 50, (3, 3))])
-    points = coordinates(draw, points, "scaled")
+    points = coordinates(draw, points)
     num_cells = sum(len(v) for v in cells.values())
     point_data = {"p": field_values(rng, (len(points),), draw)} if draw(st.integers(0, 6)) else {}
     cell_data = {"c": field_values(rng, (num_cells,), draw)} if draw(st.booleans()) else {}
-    what = one_of(draw, "valid", ["points", "cells", "point_data", "cell_data", "block"], "corruption")
+    what = one_of(draw, "valid", ["points", "cells", "point_data", "cell_data", "block"])
     if what == "points":
-        points = corrupt(rng, points, draw, "how")
+        points = corrupt(rng, points, draw)
     elif what == "cells":
         name = draw(st.sampled_from(list(cells)))
-        cells[name] = corrupt(rng, cells[name], draw, "how", index=True)
+        cells[name] = corrupt(rng, cells[name], draw, index=True)
     elif what in ("point_data", "cell_data"):
         fields = point_data if what == "point_data" else cell_data
         key = "p" if what == "point_data" else "c"
-        fields[key] = corrupt(rng, fields.get(key, np.zeros(len(points))), draw, "how")
+        fields[key] = corrupt(rng, fields.get(key, np.zeros(len(points))), draw)
     elif what == "block":
         cells[draw(st.sampled_from(["triangle", "tetra10", ""]))] = np.zeros((1, 3), dtype=np.int64)
     vtk = draw(st.integers(0, 3)) == 0
@@ -709,7 +709,7 @@ def grids(draw):
     """A function building a RectilinearGrid (or RectilinearGrid.uniform): random axes
     and fields in every layout (xyz, zyx, flat, vector), extreme but valid (scaled,
     uneven spacing) or with one corruption (non-increasing or NaN axes, bad shapes ...)."""
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1), label="seed"))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
 
     def axis():
         n = draw(st.sampled_from([2, 2, 3, 4, 5]))
@@ -720,15 +720,14 @@ def grids(draw):
             return np.cumsum(np.concatenate([[0.0], 10.0 ** rng.uniform(-9, 3, n - 1)]))
         return np.cumsum(np.concatenate([[0.0], rng.uniform(0.1, 1.0, n - 1)]))
 
-    axes = [coordinates(draw, axis(), f"scaled {a}") for a in "xyz"]
+    axes = [coordinates(draw, axis()) for _ in "xyz"]
     order = draw(st.sampled_from(["xyz", "zyx"]))
     uniform = draw(st.integers(0, 3)) == 0
     spacing, origin = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)
     if uniform and not draw(st.integers(0, 2)):
         spacing = draw(st.sampled_from([(1e-12, 1.0, 1e12), (0.5, 0.5, 2.0), (1e-6, 1e-6, 1e-6)]))
         origin = draw(st.sampled_from([(1e12, -1e12, 1e-12), (0.5, 0.0, -3.0)]))
-    what = one_of(draw, "valid", ["axis", "point_data", "cell_data", "order", "spacing", "origin", "dims"],
-                  "corruption")
+    what = one_of(draw, "valid", ["axis", "point_data", "cell_data", "order", "spacing", "origin", "dims"])
     if what == "axis":
         a = draw(st.integers(0, 2))
         how = draw(st.sampled_from(["short", "empty", "unsorted", "repeated", "decreasing", "nan", "2-d"]))
@@ -762,7 +761,7 @@ def grids(draw):
     if what in ("point_data", "cell_data"):
         fields = point_data if what == "point_data" else cell_data
         key = "p" if what == "point_data" else "c"
-        fields[key] = corrupt(rng, fields.get(key, np.zeros(dims if key == "p" else cells)), draw, "how")
+        fields[key] = corrupt(rng, fields.get(key, np.zeros(dims if key == "p" else cells)), draw)
     elif what == "order":
         order = draw(st.sampled_from(["yxz", "XYZ", None, 3]))
     elif what == "spacing":
@@ -791,10 +790,10 @@ def clouds(draw):
     """A function building a PointCloud: random positions (duplicates, all in one place,
     on a line, scaled and moved), a radius (none, one, one per point), fields with NaN;
     or one corruption (bad positions, radius, radius_factor or field)."""
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1), label="seed"))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     n = draw(st.integers(2, 30))
     positions = rng.uniform(-1, 1, (n, 3))
-    extreme = one_of(draw, "plain", ["one point", "duplicates", "all-same", "line"], "extreme")
+    extreme = one_of(draw, "plain", ["one point", "duplicates", "all-same", "line"])
     if extreme == "one point":
         positions = positions[:1]
     elif extreme == "duplicates":
@@ -803,7 +802,7 @@ def clouds(draw):
         positions[:] = positions[0]
     elif extreme == "line":
         positions[:, 1:] = 0.0
-    positions = coordinates(draw, positions, "scaled")
+    positions = coordinates(draw, positions)
     n = len(positions)
     radius = draw(st.sampled_from(["none", "none", "scalar", "per-point"]))
     if radius == "scalar":
@@ -814,16 +813,16 @@ def clouds(draw):
         radius = None
     factor = draw(st.sampled_from([2.0, 2.0, 0.5, 1e-9, 1e9]))
     point_data = {"m": field_values(rng, (n,), draw)} if draw(st.integers(0, 6)) else {}
-    what = one_of(draw, "valid", ["positions", "radius", "radius_factor", "point_data"], "corruption")
+    what = one_of(draw, "valid", ["positions", "radius", "radius_factor", "point_data"])
     if what == "positions":
-        positions = corrupt(rng, positions, draw, "how")
+        positions = corrupt(rng, positions, draw)
     elif what == "radius":
         radius = draw(st.sampled_from([0.0, -1.0, np.nan, np.inf, True, "big", np.ones(n + 1), np.zeros(n),
                                        np.full(n, np.nan), [1.0] * n]))
     elif what == "radius_factor":
         factor = draw(st.sampled_from([0.0, -1.0, np.nan, np.inf, "2", None]))
     elif what == "point_data":
-        point_data = draw(st.sampled_from([{"m": corrupt(rng, point_data.get("m", np.zeros(n)), draw, "how")},
+        point_data = draw(st.sampled_from([{"m": corrupt(rng, point_data.get("m", np.zeros(n)), draw)},
                                            [np.zeros(n)], {"m": None}]))
 
     def make():
@@ -841,26 +840,26 @@ def test_render_random_clouds(make, options, data):
 def curvilinear_grids(draw):
     """A function building a CurvilinearGrid: a jittered, sometimes collapsed,
     left-handed or scaled lattice; or one corruption (a flat axis, NaN nodes, bad fields)."""
-    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1), label="seed"))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     dims = tuple(draw(st.integers(2, 4)) for _ in range(3))
     lattice = np.stack(np.meshgrid(*[np.arange(float(d)) for d in dims], indexing="ij"), axis=-1)
     points = lattice + rng.normal(scale=draw(st.sampled_from([0.0, 0.1, 2.0])), size=lattice.shape)
-    extreme = one_of(draw, "plain", ["collapsed", "left-handed", "all-same"], "extreme")
+    extreme = one_of(draw, "plain", ["collapsed", "left-handed", "all-same"])
     if extreme == "collapsed":
         points[:, :, 0] = points[:, :1, 0]
     elif extreme == "left-handed":
         points = points[::-1].copy()
     elif extreme == "all-same":
         points[...] = 1.0
-    points = coordinates(draw, points, "scaled")
+    points = coordinates(draw, points)
     point_data = {"p": field_values(rng, dims, draw)} if draw(st.integers(0, 5)) else {}
-    what = one_of(draw, "valid", ["points", "flat-axis", "point_data"], "corruption")
+    what = one_of(draw, "valid", ["points", "flat-axis", "point_data"])
     if what == "points":
-        points = corrupt(rng, points, draw, "how")
+        points = corrupt(rng, points, draw)
     elif what == "flat-axis":
         points = points[:, :1]
     elif what == "point_data":
-        point_data = {"p": corrupt(rng, point_data.get("p", np.zeros(dims)), draw, "how")}
+        point_data = {"p": corrupt(rng, point_data.get("p", np.zeros(dims)), draw)}
 
     def make():
         return CurvilinearGrid(points, point_data=point_data)

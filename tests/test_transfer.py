@@ -290,7 +290,7 @@ _finite = st.floats(-1e6, 1e6, allow_nan=False)
 _alpha = st.floats(0.0, 1.0)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
 @given(st.lists(st.tuples(_finite, _alpha), min_size=1, max_size=8),
        st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=50))
 def test_opacity_always_in_unit_interval(points, values):
