@@ -25,10 +25,23 @@ add_library(hybridvr_core STATIC
   src/core/rectilinear.cpp
   src/core/kernel.cpp
   src/core/composite.cpp
+  src/core/composite_slice.cpp
+  src/core/composite_slice_baseline.cpp
   src/core/stage3.cpp
   src/core/probe.cpp
 )
 target_include_directories(hybridvr_core PUBLIC src/core)
+# The compositing kernel once more per x86 instruction set, picked at run time
+# (src/core/composite_slice.h); each file is compiled with its own -m flags only.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  target_sources(hybridvr_core PRIVATE src/core/composite_slice_avx2.cpp src/core/composite_slice_avx512.cpp)
+  set_source_files_properties(src/core/composite_slice_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+  set_source_files_properties(src/core/composite_slice_avx512.cpp PROPERTIES
+    COMPILE_OPTIONS "-mavx512f;-mavx512bw;-mavx512dq;-mavx512vl")
+  target_compile_definitions(hybridvr_core PRIVATE HYBRIDVR_X86_VARIANTS=1)
+else()
+  target_compile_definitions(hybridvr_core PRIVATE HYBRIDVR_X86_VARIANTS=0)
+endif()
 set_target_properties(hybridvr_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_link_libraries(hybridvr_core PUBLIC OpenMP::OpenMP_CXX)
 target_compile_options(hybridvr_core PRIVATE -Wall -Wextra -O3 -ffp-contract=off)

@@ -193,31 +193,90 @@ inline void column_runs(const OwnershipTet& tet, const ColumnSpace& space, const
   if (first <= last) visit(first, last);
 }
 
-/// Calls visit(w, h, s_first, s_last) for every run `tet` owns in the columns of `box`.
+/// The lattice columns a tetrahedron with camera-space corners `v` can own inside `rect`:
+/// per row, the span of its projected outline (the convex hull of its projected corners:
+/// a ray meets the tetrahedron only through it), widened by kEps screen units so that
+/// columns on the outline are still decided by the exact test. Visiting these instead
+/// of the whole bounding box halves the columns a tetrahedron's setup is paid for.
+class ColumnSpans {
+ public:
+  static constexpr double kEps = 1e-7;  // screen units
+
+  /// Screen-space corners (X, Y) of a tetrahedron, and `box`, the columns to stay in.
+  ColumnSpans(const double (&X)[4], const double (&Y)[4], const PixelRect& box) : box_(box), bounded_(true) {
+    for (int i = 0; i < 4; ++i) x_[i] = X[i], y_[i] = Y[i];
+  }
+  /// Every column of `box` (a corner is not in front of the eye: no outline to use).
+  explicit ColumnSpans(const PixelRect& box) : box_(box), bounded_(false) {}
+
+  const PixelRect& box() const { return box_; }
+  /// The columns [x0, x1] of row h to visit (x0 > x1: none).
+  void row(int h, int& x0, int& x1) const {
+    x0 = box_.x0, x1 = box_.x1;
+    if (!bounded_) return;
+    static constexpr int edges[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const auto& e : edges) {
+      const double ya = y_[e[0]], yb = y_[e[1]], y_lo = std::min(ya, yb), y_hi = std::max(ya, yb);
+      if (h < y_lo - kEps || h > y_hi + kEps) continue;
+      if (y_hi - y_lo <= kEps) {  // an edge along the row: both ends
+        lo = std::min({lo, x_[e[0]], x_[e[1]]}), hi = std::max({hi, x_[e[0]], x_[e[1]]});
+        continue;
+      }
+      const double y = std::min(std::max(double(h), y_lo), y_hi);
+      const double x = x_[e[0]] + (y - ya) * (x_[e[1]] - x_[e[0]]) / (yb - ya);
+      lo = std::min(lo, x), hi = std::max(hi, x);
+    }
+    if (!(lo <= hi)) {
+      x1 = x0 - 1;
+      return;
+    }
+    x0 = std::max(x0, ceil_to_int(std::max(lo - kEps, box_.x0 - 1.0)));
+    x1 = std::min(x1, floor_to_int(std::min(hi + kEps, box_.x1 + 1.0)));
+  }
+
+ private:
+  PixelRect box_;
+  bool bounded_;
+  double x_[4] = {}, y_[4] = {};
+};
+
+/// Calls visit(w, h, s_first, s_last) for every run `tet` owns in the columns of `spans`.
 template <class Visit>
-inline void tet_runs(const OwnershipTet& tet, const ColumnSpace& space, const PixelRect& box, int d0, int d1,
+inline void tet_runs(const OwnershipTet& tet, const ColumnSpace& space, const ColumnSpans& spans, int d0, int d1,
                      Visit&& visit) {
+  const PixelRect& box = spans.box();
   for (int h = box.y0; h <= box.y1; ++h) {
+    int x0, x1;
+    spans.row(h, x0, x1);
+    if (x0 > x1) continue;
     const ColumnRow row(tet, space, h);
-    for (int w = box.x0; w <= box.x1; ++w)
+    for (int w = x0; w <= x1; ++w)
       column_runs(tet, space, row, w, h, d0, d1, [&](int first, int last) { visit(w, h, first, last); });
   }
 }
 
 /// The lattice columns a tetrahedron with camera-space corners `v` can own inside `rect`:
-/// its projected box, or all of `rect` when a corner is not in front of the eye.
-inline PixelRect column_box(const double* const (&v)[4], const Frame& frame, const PixelRect& rect) {
-  constexpr double kEps = 1e-7;  // screen units
-  double x_lo = std::numeric_limits<double>::infinity(), x_hi = -x_lo, y_lo = x_lo, y_hi = -x_lo;
+/// its projected box and outline, or all of `rect` when a corner is not in front of the eye.
+inline ColumnSpans column_spans(const double* const (&v)[4], const Frame& frame, const PixelRect& rect) {
+  constexpr double kEps = ColumnSpans::kEps;
+  double X[4], Y[4];
   for (int i = 0; i < 4; ++i) {
-    if (frame.perspective && !(v[i][2] > 0.0)) return rect;
-    const double X = v[i][0] * frame.x_scale(v[i][2]) + frame.x_offset();
-    const double Y = v[i][1] * frame.y_scale(v[i][2]) + frame.y_offset();
-    x_lo = std::min(x_lo, X), x_hi = std::max(x_hi, X), y_lo = std::min(y_lo, Y), y_hi = std::max(y_hi, Y);
+    if (frame.perspective && !(v[i][2] > 0.0)) return ColumnSpans(rect);
+    X[i] = v[i][0] * frame.x_scale(v[i][2]) + frame.x_offset();
+    Y[i] = v[i][1] * frame.y_scale(v[i][2]) + frame.y_offset();
   }
+  const double x_lo = std::min({X[0], X[1], X[2], X[3]}), x_hi = std::max({X[0], X[1], X[2], X[3]});
+  const double y_lo = std::min({Y[0], Y[1], Y[2], Y[3]}), y_hi = std::max({Y[0], Y[1], Y[2], Y[3]});
   auto lo = [](double v, int limit) { return std::max(limit, ceil_to_int(std::max(v - kEps, limit - 1.0))); };
   auto hi = [](double v, int limit) { return std::min(limit, floor_to_int(std::min(v + kEps, limit + 1.0))); };
-  return PixelRect{lo(x_lo, rect.x0), hi(x_hi, rect.x1), lo(y_lo, rect.y0), hi(y_hi, rect.y1)};
+  return ColumnSpans(X, Y, PixelRect{lo(x_lo, rect.x0), hi(x_hi, rect.x1), lo(y_lo, rect.y0), hi(y_hi, rect.y1)});
+}
+
+/// The lattice columns a tetrahedron can own inside `rect`: its projected box (the box of
+/// column_spans).
+inline PixelRect column_box(const double* const (&v)[4], const Frame& frame, const PixelRect& rect) {
+  return column_spans(v, frame, rect).box();
 }
 
 }  // namespace hybridvr

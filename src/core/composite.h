@@ -3,6 +3,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "classify.h"
+#include "composite_slice.h"
 #include "frame.h"
 #include "mesh_view.h"
 #include "sample_store.h"
@@ -39,23 +41,22 @@ struct CompositeStats {
   }
 };
 
-constexpr int kTilePixels = kTileSize * kTileSize;
 constexpr unsigned kAllQuarters = 0xF;
 
 /// The bit of the quarter holding pixel (x, y) of a tile.
 inline unsigned quarter_bit(int x, int y) { return 1u << (2 * (y >= kQuarterSize) + (x >= kQuarterSize)); }
 
-/// Optical depth per unit distance, -ln(1 - a), at each opacity table entry (inf where
-/// a = 1): interpolating it instead of a lets one exp give the corrected opacity.
-std::vector<double> optical_depth_table(const Table1D& opacity);
-
 /// Front-to-back compositing of one tile's rays, a slice range at a time, so stage 3 can
 /// sample a depth window, composite it and then skip the rays that are done: a sample
 /// behind a ray that reached the termination opacity is never made.
+///
+/// A slice of a tile is 256 contiguous rays in the store, so each slice is classified
+/// and blended as one loop over the tile's pixels in float lanes (composite_slice.h),
+/// compiled for the best vector instructions the processor has (simd_level()).
 class TileCompositor {
  public:
   TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
-                 const std::vector<double>& tau);
+                 const ClassifyTables& tables);
   /// Starts `tile`. `quarters` (bit 2 * (y >= kTileSize / 2) + (x >= kTileSize / 2) per
   /// 8 x 8 pixel quarter) says which pixels this rank composites; the others are left 0
   /// and never sampled (their ray_end is 0), as another rank owns them.
@@ -64,27 +65,18 @@ class TileCompositor {
   void add_slices(int s_begin, int s_end);
   bool finished() const { return active_ == 0; }
   /// Per tile pixel (y * kTileSize + x): slices >= this are not needed (0 once done).
-  const int* ray_end() const { return ray_end_; }
+  const int* ray_end() const { return rays_.ray_end; }
   /// Writes the tile's pixels (colour not premultiplied, alpha) into rgba (H, W, 4).
   void finish(float* rgba) const;
   CompositeStats stats;
 
  private:
-  template <bool Kernel>
-  void add_slices_impl(int s_begin, int s_end);
-  void end_ray(int p);
-
   const SampleStore& store_;
   const Frame& frame_;
   const CompositeOptions& o_;
-  const std::vector<double>& tau_;
+  const ClassifyTables& tables_;
   int tile_ = 0, tx0_ = 0, ty0_ = 0, active_ = 0;
-  float color_[kTilePixels][3];
-  float alpha_[kTilePixels];
-  float exponent_[kTilePixels];  // segment length / unit distance
-  int last_slice_[kTilePixels];  // slices >= this are behind geometry (or off the image)
-  int ray_end_[kTilePixels];
-  bool done_[kTilePixels];
+  TileRays rays_;
 };
 
 /// Composites the pixels of `tiles` (all tiles if null) into rgba (height, width, 4):

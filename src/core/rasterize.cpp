@@ -136,6 +136,28 @@ struct Interpolator {
     }
   }
 
+  /// A tetrahedron's field along column (w, h): value(z) = a + b z at camera depth z,
+  /// exactly (the field is linear), so a run costs one multiply-add per sample.
+  void column_line(const ColumnSpace& space, int w, int h, double* a, double* b) const {
+    static_assert(Shape::num_nodes == 4, "linear along a column only for tetrahedra");
+    const double ax = space.ax(w), ay = space.ay(h);
+    const double* x0 = el.cam[0];
+    for (int c = 0; c < el.channels; ++c) {
+      if (!el.per_node[c]) {
+        a[c] = el.constant[c], b[c] = 0.0;
+        continue;
+      }
+      const double* g = gradient[c];
+      if (space.perspective) {  // p = z (ax, ay, 1)
+        a[c] = el.nodal[c][0] - (g[0] * x0[0] + g[1] * x0[1] + g[2] * x0[2]);
+        b[c] = g[0] * ax + g[1] * ay + g[2];
+      } else {  // p = (ax, ay, z)
+        a[c] = el.nodal[c][0] + g[0] * (ax - x0[0]) + g[1] * (ay - x0[1]) - g[2] * x0[2];
+        b[c] = g[2];
+      }
+    }
+  }
+
   const double (&nodes() const)[Shape::num_nodes][3] {
     return reinterpret_cast<const double(&)[Shape::num_nodes][3]>(el.cam);
   }
@@ -155,16 +177,23 @@ struct RunWriter {
     const int tile = store.tile_of(w, h);
     const int in_slice = (h % kTileSize) * kTileSize + w % kTileSize;
     if (ray_end) s_last = std::min(s_last, ray_end[in_slice] - 1);
+    double a[kMaxChannels], b[kMaxChannels];
+    if constexpr (Shape::num_nodes == 4) interp.column_line(space, w, h, a, b);
     // A run may cross bricks in depth; each brick is touched once per piece.
     for (int s = s_first; s <= s_last;) {
       const int chunk = s / kChunkDepth;
       const int piece_end = std::min(s_last, chunk * kChunkDepth + kChunkDepth - 1);
       float* brick = store.touch_brick(tile, chunk);
       for (; s <= piece_end; ++s) {
-        double p[3];
-        space.sample_point(w, h, s, p);
         float values[kMaxChannels];
-        interp.evaluate(p, values);
+        if constexpr (Shape::num_nodes == 4) {
+          const double z = space.slice_z(s);
+          for (int c = 0; c < channels; ++c) values[c] = to_stored(clamp_to(a[c] + b[c] * z, interp.el.lo[c], interp.el.hi[c]));
+        } else {
+          double p[3];
+          space.sample_point(w, h, s, p);
+          interp.evaluate(p, values);
+        }
         if (store_sample(brick, (s % kChunkDepth) * kTileSize * kTileSize + in_slice, channels, values)) ++written;
         else ++overlaps;
       }
@@ -236,7 +265,7 @@ int64_t rasterize_element(const MeshView& mesh, const Frame& frame, const Column
       corners_of(el, geometry.tets[t], v);
       const OwnershipTet tet(v, space.y_nudge);
       if (!tet.valid) continue;
-      tet_runs(tet, space, column_box(v, frame, rect), fp.d0, fp.d1,
+      tet_runs(tet, space, column_spans(v, frame, rect), fp.d0, fp.d1,
                [&](int w, int h, int first, int last) { write(w, h, first, last); });
     }
   }
@@ -445,7 +474,8 @@ std::vector<int32_t> rasterize_screen_tet(const double (&v)[4][3]) {
     hi[k] = std::max({v[0][k], v[1][k], v[2][k], v[3][k]});
   }
   const PixelRect box{int(std::ceil(lo[0])), int(std::floor(hi[0])), int(std::ceil(lo[1])), int(std::floor(hi[1]))};
-  tet_runs(tet, space, box, int(std::ceil(lo[2])), int(std::floor(hi[2])), [&](int w, int h, int first, int last) {
+  const double X[4] = {v[0][0], v[1][0], v[2][0], v[3][0]}, Y[4] = {v[0][1], v[1][1], v[2][1], v[3][1]};
+  tet_runs(tet, space, ColumnSpans(X, Y, box), int(std::ceil(lo[2])), int(std::floor(hi[2])), [&](int w, int h, int first, int last) {
     for (int d = first; d <= last; ++d) out.insert(out.end(), {w, h, d});
   });
   return out;

@@ -1,6 +1,7 @@
 // Classification and compositing.
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include <cmath>
@@ -112,10 +113,21 @@ nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, co
   return nb::make_tuple(to_numpy(std::move(rgba), {size_t(frame.height), size_t(frame.width), 4}), d);
 }
 
+nb::ndarray<nb::numpy, float> corrected_opacity(const CArray<float, nb::ndim<1>>& x) {
+  std::vector<float> out(x.size());
+  corrected_opacity_lanes(x.data(), out.data(), int64_t(x.size()));
+  return to_numpy(std::move(out), {x.size()});
+}
+
 }  // namespace
 
 void bind_composite(nb::module_& m) {
   m.attr("STAGE3_WINDOW") = kStage3Window;
+  m.def("simd_level", [] { return std::string(simd_level_name(simd_level())); },
+        "The compositing kernel's instruction set: 'baseline' (SSE2), 'avx2' or 'avx512' (the widest the "
+        "processor has, capped by HYBRIDVR_SIMD=baseline|avx2 in the environment).");
+  m.def("one_minus_exp_neg", &corrected_opacity, nb::arg("x").noconvert(),
+        "1 - exp(-x) per element (float32, x >= 0) as the compositing kernel computes it (a test hook).");
   nb::class_<Stage3Work>(m, "Stage3Work", "Items of one sampler for stage 3 (see composite's `works`).")
       .def_prop_ro("size", [](const Stage3Work& w) { return int64_t(w.footprints.size()); });
   m.def("composite", &composite_store, nb::arg("store"), nb::arg("frame"), nb::arg("color_table"),
