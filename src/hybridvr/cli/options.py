@@ -1,0 +1,251 @@
+"""The option values of every command: the defaults, and one parser per option that takes
+the command line's text or a scene file's TOML value (a bad value: :class:`hybridvr.errors.InvalidParameterError`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from .. import errors
+
+EXIT_ERROR = 2
+DEMO_KINDS = ("tets", "hexes", "grid", "curvilinear", "points")
+SAMPLER_CHOICES = ("auto", "raster", "direct", "kernel")
+KERNEL_CHOICES = ("paper", "inverse_square", "wendland")
+SCALES = ("linear", "log")
+
+#: Values of the options a command line leaves out (before the command's own, below).
+DEFAULTS = {
+    "size": (1024, 1024), "samples": 1000, "camera": "outside", "azimuth": 0.0, "elevation": 0.0, "zoom": 1.0,
+    "small_elements": "drop", "large_element_samples": 100, "background": (0.0, 0.0, 0.0), "transparent": False,
+    "no_clobber": False, "force": False, "stats": False, "sampler": "auto", "kernel": "paper", "legend": False, "scale": "linear",
+}
+COMMAND_DEFAULTS = {
+    "demo": {"kind": "tets", "background": (0.05, 0.05, 0.08), "output": "demo.png"},
+    "render": {"output": "render.png"},
+    "simulate": {"ranks": 16, "output": "simulate.png"},
+    "info": {},
+    "movie": {"output_dir": "frames", "fps": 24.0, "no_resume": False, "axis": "view_up"},
+}
+
+
+#: Frames of a --path when neither --frames nor the path file's "frames" says.
+PATH_FRAMES = 120
+#: Degrees per frame of an --orbit without --frames.
+ORBIT_DEGREES_PER_FRAME = 3.0
+
+
+# Option values: each parser takes the command line's text or a scene file's TOML value.
+
+class _Bad(Exception):
+    """An option value that does not parse; the text says what was expected."""
+
+
+def _real(value):
+    """A finite float from a number or numeric text, else None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            return None
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _integer(value):
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str):
+        try:
+            return int(value.strip())
+        except ValueError:
+            return None
+    return None
+
+
+def _items(value):
+    """The items of "a,b,c" or of a TOML array."""
+    if isinstance(value, str):
+        return [v.strip() for v in value.split(",")]
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return [value]
+
+
+def _numbers(count, what, kind=float):
+    convert = _real if kind is float else _integer
+
+    def parse(value):
+        items = _items(value)
+        numbers = [convert(v) for v in items]
+        if len(items) not in ((count,) if isinstance(count, int) else count) or any(v is None for v in numbers):
+            raise _Bad(f"expected {what}")
+        return tuple(numbers)
+    return parse
+
+
+def _number(kind, rule=None, ok=lambda v: True):
+    convert = _real if kind is float else _integer
+
+    def parse(value):
+        number = convert(value)
+        if number is None or not ok(number):
+            raise _Bad(f"expected {rule or ('an integer' if kind is int else 'a number')}")
+        return number
+    return parse
+
+
+def _string(value):
+    if not isinstance(value, str) or not value:
+        raise _Bad("expected a non-empty string")
+    return value
+
+
+def _boolean(value):
+    if not isinstance(value, bool):
+        raise _Bad("expected true or false")
+    return value
+
+
+def _choice(*choices):
+    def parse(value):
+        if value not in choices:
+            raise _Bad(f"expected one of {', '.join(choices)}")
+        return value
+    return parse
+
+
+def _size(value):
+    if isinstance(value, str):
+        parts = value.lower().split("x")
+    elif isinstance(value, (list, tuple)):
+        parts = list(value)
+    else:
+        parts = []
+    numbers = [_integer(v) for v in parts]
+    if len(numbers) != 2 or None in numbers:
+        raise _Bad("expected WIDTHxHEIGHT, e.g. 1024x768")
+    return tuple(numbers)
+
+
+def _range(value):
+    lo, hi = _numbers(2, "LO,HI: two finite numbers, e.g. 0,1.5")(value)
+    if not lo < hi:
+        raise _Bad("expected LO < HI")
+    return lo, hi
+
+
+def _crop(value):
+    box = _numbers(6, "xmin,xmax,ymin,ymax,zmin,zmax: six finite numbers")(value)
+    for axis, lo, hi in zip("xyz", box[0::2], box[1::2]):
+        if lo > hi:
+            raise _Bad(f"expected {axis}min <= {axis}max, got {lo:g} > {hi:g}")
+    return box
+
+
+def _background(value):
+    rgb = _numbers(3, "R,G,B: three numbers in [0, 1], e.g. 0.1,0.1,0.2")(value)
+    if any(not 0 <= c <= 1 for c in rgb):
+        raise _Bad("expected R,G,B components in [0, 1]")
+    return rgb
+
+
+def _opacity(value):
+    """[(kind, x, alpha)] with kind '%' (a percentage of the range) or '=' (a data value)."""
+    expected = 'expected "value:alpha,..." with values in data units or percentages, e.g. "10%:0,90%:0.8"'
+    if isinstance(value, str):
+        pairs = [item.split(":") for item in value.split(",")]
+    elif isinstance(value, (list, tuple)):
+        pairs = [list(item) if isinstance(item, (list, tuple)) else [item] for item in value]
+    else:
+        pairs = []
+    if not pairs:
+        raise _Bad(expected)
+    points = []
+    for pair in pairs:
+        if len(pair) != 2:
+            raise _Bad(expected)
+        x, alpha = pair
+        percent = isinstance(x, str) and x.strip().endswith("%")
+        x = _real(x.strip()[:-1] if percent else x)
+        alpha = _real(alpha)
+        if x is None or alpha is None:
+            raise _Bad(expected)
+        if not 0 <= alpha <= 1:
+            raise _Bad(f"expected opacities in [0, 1], got {alpha:g}")
+        if percent and not 0 <= x <= 100:
+            raise _Bad(f"expected percentages in [0, 100], got {x:g}%")
+        points.append(("%" if percent else "=", x, alpha))
+    return points
+
+
+def _camera_value(value):
+    if isinstance(value, dict):
+        return value
+    return _string(value)
+
+
+def _format(value):
+    from ..io import FORMATS
+
+    if value not in FORMATS:
+        raise _Bad(f"unknown format; expected one of {', '.join(FORMATS)}")
+    return value
+
+
+def _columns(value):
+    items = _items(value)
+    if len(items) != 3 or not all(isinstance(v, str) and v for v in items):
+        raise _Bad("expected the three position columns X,Y,Z, e.g. x_m,y_m,z_m")
+    return tuple(items)
+
+
+def _max_memory(value):
+    if isinstance(value, bool) or not isinstance(value, (str, int)):
+        raise _Bad("expected a number of bytes such as 4GB or 512MB")
+    return value
+
+
+PARSERS = {
+    "file": _string, "field": _string, "opacity_field": _string, "output": _string, "save_camera": _string,
+    "size": _size, "samples": _number(int), "camera": _camera_value,
+    "azimuth": _number(float), "elevation": _number(float), "zoom": _number(float),
+    "colormap": _string, "opacity": _opacity, "range": _range, "scale": _choice(*SCALES),
+    "unit_distance": _number(float, "a finite number > 0", lambda v: v > 0),
+    "background": _background, "crop": _crop, "legend": _boolean, "transparent": _boolean,
+    "no_clobber": _boolean, "force": _boolean, "stats": _boolean, "max_memory": _max_memory,
+    "sampler": _choice(*SAMPLER_CHOICES), "kernel": _choice(*KERNEL_CHOICES),
+    "small_elements": _choice("nearest", "drop"), "large_element_samples": _number(int),
+    "threads": _number(int), "ranks": _number(int), "tets": _number(int), "kind": _choice(*DEMO_KINDS),
+    "dims": _numbers((3, 4), "NX,NY,NZ (or NX,NY,NZ,K for K components): integers", int),
+    "dtype": _string, "order": _choice("xyz", "zyx"), "spacing": _numbers(3, "SX,SY,SZ: three numbers"),
+    "origin": _numbers(3, "OX,OY,OZ: three numbers"), "frame": _number(int), "dataset": _string,
+    "format": _format, "columns": _columns,
+    # hybridvr movie
+    "demo": _choice(*DEMO_KINDS), "orbit": _number(float), "axis": _choice("view_up", "x", "y", "z"),
+    "frames": _number(int, "an integer >= 1", lambda v: v >= 1), "path": _string,
+    "interpolation": _choice("linear", "catmull-rom"), "output_dir": _string, "mp4": _string,
+    "fps": _number(float, "a finite number > 0", lambda v: v > 0), "no_resume": _boolean,
+}
+
+
+def _show(value):
+    return repr(value) if isinstance(value, str) else json.dumps(value) if isinstance(value, (list, dict)) \
+        else str(value)
+
+
+def _parse(key, value, where):
+    try:
+        return PARSERS.get(key, lambda v: v)(value)
+    except _Bad as bad:
+        raise errors.InvalidParameterError(f"{where(key)} {_show(value)}: {bad}") from None
+
+
+def _option(key):
+    return "--" + key.replace("_", "-")
