@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["hybridvr.camera", "hybridvr.mesh", "hybridvr.render", "hybridvr.transfer", "hybridvr.npz",
+MODULES = ["hybridvr.camera", "hybridvr.mesh", "hybridvr.render", "hybridvr._memory", "hybridvr.transfer", "hybridvr.npz",
            "hybridvr.points", "hybridvr.curvilinear", "hybridvr.rectilinear", "hybridvr._kernel",
            "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition",
            "hybridvr._scheme", "hybridvr.io", "hybridvr.io.meshes", "hybridvr.io.arrays", "hybridvr.io.hdf5",

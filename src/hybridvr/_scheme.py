@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
+from ._memory import STORE_BYTES_PER_SAMPLE
 from .parallel.comm import message_bytes
 
 
@@ -36,6 +37,12 @@ class Scene:
     @property
     def opacity_channel(self):
         return len(self.field_specs) - 1
+
+    @property
+    def fused(self):
+        """Whether stage 3 is fused with compositing (always but for the nearest rule
+        of a sampler that supports it, which samples whole tiles first)."""
+        return not (self.nearest and self.piece_sampler.supports_nearest)
 
     def store(self):
         f = self.frame
@@ -304,8 +311,25 @@ class RankFrame:
         return own_tiles, tile_blocks(rgba, own_tiles, self.store.tiles_x)
 
 
-#: Sample-store bytes per stored sample and channel, counting bricks about half full.
-STORE_BYTES_PER_SAMPLE = 8
+def exchange(comm, ranks, owner_of_unit):
+    """Stage 2 for the RankFrames `ranks` this process plays: every rank sends the
+    samples of other ranks' image units and the deferred items overlapping them."""
+    inboxes = comm.alltoallv([rank.outgoing(owner_of_unit, comm.size) for rank in ranks])
+    for rank, inbox in zip(ranks, inboxes):
+        rank.incoming(inbox)
+
+
+def nearest_stage3(comm, ranks, own_tiles, owner_of_tile):
+    """Stage 3 under the nearest rule, before compositing: own and received deferred
+    elements sampled over each rank's tiles (`own_tiles`: {rank: tiles}). A deferred
+    element can still contain no sample (a sliver with a big box): its origin learns that
+    from every rank that sampled it, then sends its candidate to the owner of the
+    candidate's pixel."""
+    replies = [rank.stage3(own_tiles[rank.rank]) for rank in ranks]
+    back = comm.alltoallv([[reply.get(q) for q in range(comm.size)] for reply in replies])
+    candidates = comm.alltoallv([rank.nearest_candidates(b, owner_of_tile, comm.size) for rank, b in zip(ranks, back)])
+    for rank, inbox in zip(ranks, candidates):
+        rank.merge_candidates(inbox)
 
 
 def stage1_threshold(lattice_points, threshold, budget, channels):

@@ -1,11 +1,12 @@
-"""One frame: scene pass -> stage 1 -> stage 3 -> composite, as PAPER's hybrid scheme
-runs it in a single process (the distributed version plugs into the same stages)."""
+"""One frame of PAPER's hybrid scheme, for every rank a process plays: scene pass ->
+stage 1 -> image partition -> exchange -> stage 3 + composite -> collect (``_render``,
+one call each; the steps of one rank are in hybridvr._scheme, its sampler's in
+hybridvr._pieces). The same code runs serially, on simulated ranks and under MPI."""
 
 from __future__ import annotations
 
 import contextlib
 import numbers
-import os
 import time
 
 import numpy as np
@@ -13,10 +14,13 @@ import numpy as np
 from . import _core, _validate
 from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
-from ._scheme import STORE_BYTES_PER_SAMPLE, ImageUnits, RankFrame, Scene, assemble, tiles_of_ranks
+from ._image_partition import image_partition
+from ._memory import parse_bytes, stage1_budget
+from ._scheme import RankFrame, Scene, assemble, exchange, nearest_stage3
+from ._stats import collect_stats
 from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError
-from .parallel import as_comm, partition
+from .parallel import as_comm
 from .curvilinear import CurvilinearGrid
 from .mesh import UnstructuredMesh
 from .points import PointCloud, nearest_distances
@@ -250,47 +254,31 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
 
     with _threads(threads):
         with seconds.stage("stage1"):
-            budget = _stage1_budget(max_memory, len(ranks), width, height, samples, ranks[0].store.channels)
+            budget = stage1_budget(max_memory, len(ranks), width, height, samples, ranks[0].store.channels)
             for rank in ranks:
                 rank.stage1(budget)
-        fused = not (scene.nearest and piece_sampler.supports_nearest)
         with seconds.stage("partition"):
-            units = image_units(width, height, comm.size, fused)
-            for rank in ranks:
-                rank.units = units
-            owner_of_unit = _image_partition(comm, ranks, units)
-            units_of = tiles_of_ranks(owner_of_unit, comm.size)
-            own_units = {rank.rank: units_of[rank.rank] for rank in ranks}
+            owner_of_unit, own_units = image_partition(comm, ranks)
         with seconds.stage("exchange"):
-            inboxes = comm.alltoallv([rank.outgoing(owner_of_unit, comm.size) for rank in ranks])
-            for rank, inbox in zip(ranks, inboxes):
-                rank.incoming(inbox)
-        if not fused:  # the nearest rule: whole tiles (image_units), sampled, then composited
-            own_tiles, owner_of_tile = own_units, owner_of_unit
-            with seconds.stage("stage3"):
-                replies = [rank.stage3(own_tiles[rank.rank]) for rank in ranks]
-                # A deferred element can still contain no sample (a sliver with a big box):
-                # its origin learns that from every rank that sampled it, then sends its
-                # candidate to the owner of the candidate's pixel.
-                back = comm.alltoallv([[reply.get(q) for q in range(comm.size)] for reply in replies])
-                candidates = comm.alltoallv([rank.nearest_candidates(b, owner_of_tile, comm.size)
-                                             for rank, b in zip(ranks, back)])
-                for rank, inbox in zip(ranks, candidates):
-                    rank.merge_candidates(inbox)
-            with seconds.stage("composite"):
-                blocks = [rank.composite(own_tiles[rank.rank]) for rank in ranks]
-        else:
+            exchange(comm, ranks, owner_of_unit)
+        if scene.fused:
             # Stage 3 fused with compositing: depth window by window, rays that are
             # done are not sampled further (the seconds go to "stage3").
             with seconds.stage("stage3"):
                 blocks = [rank.stage3_and_composite(own_units[rank.rank]) for rank in ranks]
+        else:  # the nearest rule: whole tiles (image_units), sampled, then composited
+            with seconds.stage("stage3"):
+                nearest_stage3(comm, ranks, own_units, owner_of_unit)
+            with seconds.stage("composite"):
+                blocks = [rank.composite(own_units[rank.rank]) for rank in ranks]
         with seconds.stage("collect"):
             gathered = comm.gather(blocks, root=0)
+            units = ranks[0].units
             rgba = assemble(gathered, height, width, units.units_x, units.size) if comm.is_root() else None
 
     # Stage 3 fused with compositing goes through the store in depth windows (passes).
-    passes = -(-samples // _core.STAGE3_WINDOW) if fused else 1
-    stats = _collect_stats(comm, ranks, seconds, passes)
+    passes = -(-samples // _core.STAGE3_WINDOW) if scene.fused else 1
+    stats = collect_stats(comm, ranks, seconds, passes)
     nothing = stats["samples_stage1"] + stats["samples_stage3"] + stats["samples_nearest"] == 0
     if nothing and stats["elements_skipped_degenerate"]:  # the same on every rank (gathered): all raise
         total = comm.allreduce([piece.num_cells for piece in pieces], "sum")
@@ -386,70 +374,6 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     return scene, first_ids, camera
 
 
-_UNITS = {"": 1, "B": 1, "KB": 10**3, "MB": 10**6, "GB": 10**9, "TB": 10**12,
-          "KIB": 2**10, "MIB": 2**20, "GIB": 2**30, "TIB": 2**40}
-
-
-def parse_bytes(value, name):
-    """Bytes from an int or a string like "4GB", "512 MiB" (InvalidParameterError else).
-
-    Examples
-    --------
-    >>> parse_bytes("1.5GB", "max_memory"), parse_bytes(4096, "max_memory")
-    (1500000000, 4096)
-    """
-    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
-        number, unit = int(value), ""
-    elif isinstance(value, str):
-        text = value.strip().upper().replace(" ", "")
-        digits = text.rstrip("KMGTIB")
-        number, unit = digits, text[len(digits):]
-        try:
-            number = float(number)
-        except ValueError:
-            number = None
-    else:
-        number, unit = None, ""
-    if number is None or unit not in _UNITS or not np.isfinite(number) or number <= 0:
-        raise InvalidParameterError(f"{name} = {value!r}, expected a positive number of bytes such as 4GB or 512MB")
-    return int(number * _UNITS[unit])
-
-
-def available_memory():
-    """Bytes of memory available to new allocations (MemAvailable), or None."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return None
-
-
-def _ranks_on_node(local_ranks):
-    """Ranks sharing this node's memory: the MPI launcher's local size, or the ranks
-    this process plays."""
-    for key in ("MPI_LOCALNRANKS", "OMPI_COMM_WORLD_LOCAL_SIZE", "SLURM_NTASKS_PER_NODE"):
-        value = os.environ.get(key, "")
-        if value.isdigit() and int(value) > 0:
-            return int(value)
-    return local_ranks
-
-
-def _stage1_budget(max_memory, local_ranks, width, height, samples, channels):
-    """Sample-store bytes stage 1 may use per rank (half the rank's budget), or None
-    when even a dense store of the whole frame would fit (no need to look closer)."""
-    if max_memory is None:
-        available = available_memory()
-        if available is None:
-            return None
-        max_memory = int(0.8 * available / _ranks_on_node(local_ranks))
-    budget = max_memory // 2
-    dense = width * height * samples * channels * STORE_BYTES_PER_SAMPLE
-    return None if dense <= budget else budget
-
-
 def _check_kernel(kernel, epsilon, min_radius, boundary_weight):
     """The kernel sampler's settings, checked, as the core takes them."""
     _validate.choice(kernel, "kernel", WEIGHTS)
@@ -496,79 +420,3 @@ def _default_point_radius(comm, pieces, first_ids):
         raise InvalidMeshError(f"positions: the {len(probes)} probed points all coincide with another point "
                                "(mean nearest distance 0); give radius=", array="positions")
     return pieces[0].radius_factor * mean
-
-
-#: Below this many tiles per rank the image partition hands out quarter tiles.
-QUARTERS_BELOW_TILES_PER_RANK = 32
-
-
-def image_units(width, height, ranks, fused):
-    """The ImageUnits the image partition hands out: quarter tiles when there are fewer
-    than QUARTERS_BELOW_TILES_PER_RANK tiles per rank (a single heavy tile would bound
-    the balance), else tiles. The nearest rule (not `fused`) needs whole tiles. The
-    picture does not depend on the choice."""
-    tiles = -(-width // _core.TILE_SIZE) * -(-height // _core.TILE_SIZE)
-    return ImageUnits(width, height, quarters=fused and ranks > 1 and tiles < QUARTERS_BELOW_TILES_PER_RANK * ranks)
-
-
-def _image_partition(comm, ranks, units):
-    """owner_of_unit (units.num_units,) int32, the same on every rank
-    (hybridvr.parallel.partition): predicted work per image unit (stage-1 samples +
-    stage-3 samples from probe rays, after early termination), cut into balanced parts,
-    relabelled to the ranks holding their data."""
-    scene = ranks[0].scene
-    if comm.size == 1:
-        return np.zeros(units.num_units, dtype=np.int32)
-    overlapping = scene.kernel is not None  # kernel spheres overlap; elements and bricks do not
-    grid = partition.ProbeGrid(scene.frame, comm.size, scene.background_depth, overlapping=overlapping,
-                               unit=units.size)
-    # One dense vector per process, not per rank: the ranks this process plays add into
-    # it as they go (SimulatedComm plays hundreds), then one allreduce sums the processes.
-    probes = np.zeros((3 if overlapping else 2, grid.size))
-    samples = np.zeros(units.num_units)
-    for rank in ranks:
-        samples += rank.tile_work(grid, probes)
-    # The process's sum stands for its last rank's contribution, zeros for the others.
-    total = comm.allreduce([0] * (len(ranks) - 1) + [np.concatenate([samples, probes.ravel()])], "sum")
-    samples, probes = total[:units.num_units], total[units.num_units:].reshape(len(probes), grid.size)
-    fused = not (scene.nearest and scene.piece_sampler.supports_nearest)
-    work = samples + grid.predicted_stage3(probes[0], probes[1], scene.early_termination, fused,
-                                           misses=probes[2] if overlapping else None)
-    part_of_unit = partition.partition_tiles(work.reshape(units.units_y, units.units_x), comm.size).ravel()
-    reports = comm.allgather([partition.best_parts(part_of_unit, rank.unit_samples, comm.size, rank.footprint_units)
-                              for rank in ranks])
-    rank_of_part = partition.relabel_parts(reports, comm.size)
-    owner_of_unit = rank_of_part[part_of_unit].astype(np.int32)
-    predicted = np.bincount(owner_of_unit, weights=work, minlength=comm.size)
-    for rank in ranks:
-        rank.predicted_work = float(predicted[rank.rank])
-    return owner_of_unit
-
-
-SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
-          "samples_stage1", "samples_stage3", "samples_nearest", "samples_overlapping", "samples_sent",
-          "samples_received", "elements_sent", "elements_received", "bytes_sent", "bytes_received",
-          "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates")
-
-
-def _collect_stats(comm, ranks, seconds, passes):
-    per_rank = comm.allgather([{**{key: int(rank.stats[key]) for key in SUMMED},
-                                "samples_kept": int(rank.samples_kept),
-                                "stage1_threshold": int(rank.stage1_threshold),
-                                "predicted_work": float(getattr(rank, "predicted_work", 0.0))} for rank in ranks])
-    stats = {key: sum(r[key] for r in per_rank) for key in SUMMED}
-    stats.update(passes=passes, ranks=per_rank)
-    stats["seconds"] = {name: seconds.get(name, 0.0)
-                        for name in ("scene", "stage1", "partition", "exchange", "stage3", "composite", "collect")}
-
-    def imbalance(work):
-        work = np.asarray(work, dtype=np.float64)
-        return float(work.max() / work.mean()) if work.mean() > 0 else 1.0
-
-    stats["imbalance"] = {
-        "stage1": imbalance([r["samples_stage1"] + r["elements_sampled"] for r in per_rank]),
-        "post_exchange": imbalance([r["samples_kept"] + r["samples_received"] + r["samples_stage3"] for r in per_rank]),
-        # What the image partition expected post_exchange to be (1.0 with one rank).
-        "predicted": imbalance([r["predicted_work"] for r in per_rank]),
-    }
-    return stats
