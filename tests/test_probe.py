@@ -45,13 +45,13 @@ def test_core_probe_matches_the_numpy_cast(monkeypatch, camera_kind, centering):
     depth = np.full((40, 48), np.inf)
     depth[10:25, 5:30] = 4.0  # background geometry ends some probe rays early
     seen = 0
-    core_cast = partition._cast_tets
+    core_cast = partition.cast_tets
     for rank, grid in _probed_ranks(mesh, CAMERAS[camera_kind](mesh.bounds), monkeypatch,
                                     width=48, height=40, samples=70, background_depth=depth):
         core, oracle = np.zeros((2, grid.size)), np.zeros((2, grid.size))
-        monkeypatch.setattr(partition, "_cast_tets", core_cast)
+        monkeypatch.setattr(partition, "cast_tets", core_cast)
         partition.probe_items(rank.sampler, rank.scene, rank.footprints, grid, core)
-        monkeypatch.setattr(partition, "_cast_tets", cast_tets)
+        monkeypatch.setattr(partition, "cast_tets", cast_tets)
         partition.probe_items(rank.sampler, rank.scene, rank.footprints, grid, oracle)
         np.testing.assert_allclose(core, oracle, rtol=1e-9, atol=1e-9)
         seen += int(oracle[0].sum() > 0 and oracle[1].sum() > 0)

@@ -1,31 +1,101 @@
-"""How one rank's piece is sampled: one class per sampler, with the same steps.
+"""How one rank's piece is sampled: one :class:`PieceSampler` per sampler, with the same steps.
 
 Every sampler turns its piece into work items (elements for rasterization, bricks of
-cells for the direct path, kernel points for the kernel sampler) and offers:
-
-- ``stage1(store, stats, threshold)``: samples the items whose footprint holds at most
-  `threshold` lattice points, keeps the others in ``deferred``;
-- ``all_footprints(step=1)``: screen boxes (n, 7) of every `step`-th item (for the
-  memory guard), ``num_items`` their number;
-- ``footprints()``: screen boxes (n, 7) of the deferred items (for the image partition);
-- ``packet(which)``: deferred items ``which`` as a self-contained message;
-- ``unpack(message)``: the received items of a message (or None);
-- ``works(received)``: own deferred and received items as core stage-3 work, for
-  stage 3 fused with compositing (``_core.composite(..., works=...)``), which skips
-  rays that are done;
-- ``stage3(store, own_tiles, received, stats)`` (rasterizer only): the same items sampled
-  before compositing, for the nearest rule, which must know what every element wrote.
-
-:class:`hybridvr._scheme.RankFrame` runs these around the exchange, whatever the sampler.
+cells for the direct path, kernel points for the kernel sampler) and implements the
+methods of :class:`PieceSampler`; :class:`hybridvr._scheme.RankFrame` runs them around
+the exchange, whatever the sampler. ``MeshPiece`` rasterizes cells, ``GridPiece``
+samples a rectilinear grid directly, ``KernelPiece`` spreads points (or element centres)
+over their kernels. docs/architecture.md "Adding a sampler" says what a new one writes.
 """
 
 from __future__ import annotations
+
+import abc
+from typing import NamedTuple
 
 import numpy as np
 
 from . import _core
 from ._kernel import element_kernel_points
+from .parallel import partition
 from .points import PointCloud
+
+
+class Received(NamedTuple):
+    """Deferred items received from another rank (:meth:`PieceSampler.unpack`): the
+    sampler's own container of them (core arrays), and how many items it holds."""
+
+    items: object
+    count: int
+
+
+class PieceSampler(abc.ABC):
+    """The steps of one sampler on one rank's piece (items: its units of work).
+
+    A subclass is constructed as ``Sampler(piece, scene, first_global_id)`` (the piece as
+    :func:`hybridvr.render` hands it over, the :class:`hybridvr._scheme.Scene`, the
+    global id of the piece's first cell) and sets ``deferred`` in :meth:`stage1`.
+    Footprints are screen boxes (n, 7) int64: x0, x1, y0, y1, d0, d1, lattice points.
+    """
+
+    #: Whether the sampler implements the nearest rule (:meth:`stage3` and
+    #: :meth:`add_nearest_candidates`); with False, stage 3 is always fused with compositing.
+    supports_nearest = False
+    #: int64 indices of the items stage 1 deferred to stage 3 (set by :meth:`stage1`).
+    deferred: np.ndarray
+
+    @property
+    @abc.abstractmethod
+    def num_items(self):
+        """The number of work items of the piece (int)."""
+
+    @abc.abstractmethod
+    def all_footprints(self, step=1):
+        """Footprints (n, 7) of every `step`-th item (for the memory guard)."""
+
+    @abc.abstractmethod
+    def stage1(self, store, stats, threshold):
+        """Samples the items whose footprint holds at most `threshold` lattice points into
+        `store`, adds the counters to `stats` and keeps the others in ``deferred``."""
+
+    @abc.abstractmethod
+    def footprints(self):
+        """Footprints (n, 7) of the deferred items (for the image partition)."""
+
+    @abc.abstractmethod
+    def packet(self, which):
+        """The deferred items ``deferred[which]`` as a self-contained message: a dict of
+        numpy arrays whose keys no other sampler uses."""
+
+    @abc.abstractmethod
+    def unpack(self, message):
+        """The :class:`Received` items of a message (one :meth:`packet`), or None when it
+        holds none of this sampler's."""
+
+    @abc.abstractmethod
+    def works(self, received):
+        """Own deferred and `received` ([(source rank, Received)]) items as a list of core
+        stage-3 works, for stage 3 fused with compositing (``_core.composite(...,
+        works=...)``), which skips rays that are done."""
+
+    @abc.abstractmethod
+    def probe(self, footprints, grid, out):
+        """Adds the probe-ray arrays of the deferred items (their `footprints`) into `out`
+        (hybridvr.parallel.partition.ProbeGrid): for each ray and depth bin the slices
+        inside the items and their optical depth (``grid.deposit`` or
+        ``partition.cast_tets``); items that overlap (kernel spheres) add slices x value
+        and -ln miss probabilities instead (``deposit(..., kappa_of=None)``)."""
+
+    def stage3(self, store, own_tiles, received, stats):
+        """The nearest rule's stage 3 (only where supports_nearest): own and received
+        items sampled over `own_tiles` before compositing; returns (wrote flags of own
+        deferred items, {source: wrote flags of its items})."""
+        raise NotImplementedError(f"{type(self).__name__} has no nearest rule (supports_nearest is False)")
+
+    def add_nearest_candidates(self, store, elements):
+        """The nearest rule's candidates of the deferred items `elements` that wrote no
+        sample (only where supports_nearest)."""
+        raise NotImplementedError(f"{type(self).__name__} has no nearest rule (supports_nearest is False)")
 
 
 def _count(stats, core_stats, stage):
@@ -42,7 +112,7 @@ def _mesh_arrays(camera_points, world_points, connectivity, offsets, cell_types,
                             [per_node for _, per_node in fields])
 
 
-class MeshPiece:
+class MeshPiece(PieceSampler):
     """An unstructured piece, rasterized (PAPER "Sampler 1"); items are its cells."""
 
     supports_nearest = True
@@ -102,7 +172,7 @@ class MeshPiece:
         fields = [(message[f"el_field{c}"], per_node) for c, (_, per_node) in enumerate(self.fields)]
         mesh = _mesh_arrays(message["el_camera"], message["el_world"], message["el_connectivity"],
                             message["el_offsets"], message["el_types"], fields)
-        return mesh, len(message["el_types"])
+        return Received(mesh, len(message["el_types"]))
 
     def stage3(self, store, own_tiles, received, stats):
         """Returns (wrote flags of own deferred elements, {source: wrote flags of its elements})."""
@@ -121,13 +191,46 @@ class MeshPiece:
         return [_core.raster_work(self.mesh, frame, self.deferred, self._deferred_footprints)] + \
             [_core.raster_work(mesh, frame, np.arange(count, dtype=np.int64)) for _, (mesh, count) in received]
 
+    def probe(self, footprints, grid, out):
+        """Probe rays through the deferred cells, cut into tets (in the core: probe.h)."""
+        piece = self.piece
+        spans, count = grid.ray_spans(footprints)
+        hit = np.flatnonzero(count)  # deferred items with a probe ray in their box
+        # Millions of elements a rank (10 M tets on 2 ranks): every k-th hit, counted k
+        # times, predicts the per-tile work as well (each ray still crosses 64+ of them) for
+        # a k-th of the numpy work.
+        step = max(1, len(hit) // (partition.PROBED_ITEMS_PER_RAY * grid.rays_x * grid.rays_y))
+        weight = len(hit) / max(1, len(hit[::step]))
+        hit = hit[::step]
+        cells = self.deferred[hit]
+        values, per_node = self.fields[self.scene.opacity_channel]
+        values = np.asarray(values, dtype=np.float64)
+        camera = np.ascontiguousarray(self.camera_points.T)  # (3, points)
+        types = piece.cell_types[cells]
+        if np.all(types == 10):  # only tets: four nodes each (the piece may hold other cells too)
+            groups = [(piece.connectivity[piece.offsets[cells][:, None] + np.arange(4)], hit)]
+        else:
+            groups = []
+            starts = piece.offsets[cells]
+            for code, splits in partition.TET_SPLITS.items():
+                which = np.flatnonzero(types == code)
+                if len(which):
+                    local = np.asarray(splits, dtype=np.int64)
+                    nodes = piece.connectivity[starts[which][:, None, None] + local[None]].reshape(-1, 4)
+                    groups.append((nodes, np.repeat(hit[which], len(local))))  # owner: index into deferred
+        for nodes, owner in groups:
+            nodes = nodes.T  # (4, m)
+            node_values = values[nodes] if per_node else values[self.deferred[owner]][None]
+            partition.cast_tets([c[nodes] for c in camera], node_values, spans[:, owner], count[owner], grid, out,
+                                weight)
+
     def add_nearest_candidates(self, store, elements):
         s = self.scene
         _core.add_nearest_candidates(store, self.mesh, s.core_frame, elements, s.tables.opacity_table,
                                      s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
 
 
-class GridPiece:
+class GridPiece(PieceSampler):
     """A rectilinear grid block, sampled directly; items are bricks of cells."""
 
     supports_nearest = False
@@ -189,15 +292,44 @@ class GridPiece:
                 fields.append(message[f"gr_field{c}"][field_at[c]:field_at[c] + size].reshape(shape))
                 field_at[c] += size
             grids.append(_core.GridArrays(*axes, fields, [p for _, p in self.fields], [bool(v) for v in closed]))
-        return grids
+        return Received(grids, len(grids))
 
     def works(self, received):
-        grids = [self.grid] + [g for _, brick_grids in received for g in brick_grids]
+        grids = [self.grid] + [g for _, (brick_grids, _) in received for g in brick_grids]
         bricks = [self.deferred] + [None] * (len(grids) - 1)
         return [_core.direct_work(grids, bricks, self.scene.core_frame, self.scene.world_basis)]
 
 
-class KernelPiece:
+    def probe(self, footprints, grid, out):
+        """Probe rays through the deferred bricks (boxes), each at one value: the one at
+        the middle of the ray's segment inside it."""
+        ranges = _core.grid_brick_ranges(self.grid)[self.deferred]
+        axes = self.axes
+        lo = np.column_stack([axes[a][ranges[:, 2 * a]] for a in range(3)])
+        hi = np.column_stack([axes[a][ranges[:, 2 * a + 1]] for a in range(3)])
+        values, _ = self.fields[self.scene.opacity_channel]  # node or cell values: both (i, j, k)-indexed
+        eye, right, up, forward = self.scene.world_basis
+        for item, ray in grid.pairs(*grid.ray_spans(footprints)):
+            origin = eye + grid.x0[ray, None] * right + grid.y0[ray, None] * up
+            direction = grid.dx[ray, None] * right + grid.dy[ray, None] * up + forward
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t0 = (lo[item] - origin) / direction
+                t1 = (hi[item] - origin) / direction
+            parallel = direction == 0
+            inside = (origin >= lo[item]) & (origin <= hi[item])
+            t_near = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
+            t_far = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
+            z_lo, z_hi = t_near.max(axis=1), t_far.min(axis=1)
+            # The value at the segment's middle (nearest cell or lower node), constant along it.
+            z_mid = 0.5 * (np.maximum(z_lo, self.scene.frame.near) + np.minimum(z_hi, self.scene.frame.far))
+            point = origin + np.nan_to_num(z_mid)[:, None] * direction
+            index = [np.clip(np.searchsorted(axes[a], point[:, a], side="right") - 1, 0,
+                             values.shape[a] - 1) for a in range(3)]
+            value = np.asarray(values[index[0], index[1], index[2]], dtype=np.float64)
+            grid.deposit(out, ray, z_lo, z_hi, np.zeros(len(item)), value, grid.kappa_of)
+
+
+class KernelPiece(PieceSampler):
     """Points or elements, sampled by their kernels (PAPER "Sampler 2"); items are
     points (a PointCloud's) or elements (centre, radius and centre value of each)."""
 
@@ -256,10 +388,40 @@ class KernelPiece:
         if "kp_radii" not in message:
             return None
         values = [message[f"kp_values{c}"] for c in range(len(self.values))]
-        return self._points(message["kp_centers"], message["kp_radii"], values), len(message["kp_radii"])
+        return Received(self._points(message["kp_centers"], message["kp_radii"], values), len(message["kp_radii"]))
 
     def works(self, received):
         frame = self.scene.core_frame
         kernel, epsilon, min_radius = self._options()
         work = [(self.points, self.deferred)] + [(points, np.arange(n, dtype=np.int64)) for _, (points, n) in received]
         return [_core.kernel_work(points, frame, items, kernel, epsilon, min_radius) for points, items in work]
+
+    def probe(self, footprints, grid, out):
+        """Probe rays through the deferred kernel spheres (radius floored as the core
+        floors it), which overlap: chords, values and miss probabilities."""
+        items = self.deferred
+        f = self.scene.frame
+        centers = self.centers[items]
+        min_radius = self.scene.kernel["min_radius"]
+        if min_radius >= 0:
+            floor = np.full(len(items), min_radius)
+        elif f.perspective:  # as the core's kernel_min_radius: 1.5 sample spacings at the centre's depth
+            z = np.maximum(centers[:, 2], f.near)
+            corner = np.sqrt(1.0 + f.tan_half**2 * (1.0 + f.aspect**2))
+            inv_cos = np.minimum(corner, np.linalg.norm(np.column_stack([centers[:, :2], z]), axis=1) / z)
+            floor = 1.5 * np.maximum(2.0 * z * f.tan_half / f.height, f.dz * inv_cos)
+        else:
+            floor = np.full(len(items), 1.5 * max(2.0 * f.parallel_scale / f.height, f.dz))
+        radii = np.maximum(self.radii[items], floor)
+        values = np.asarray(self.values[self.scene.opacity_channel], dtype=np.float64)[items]
+        for item, ray in grid.pairs(*grid.ray_spans(footprints)):
+            c, r = centers[item], radii[item]
+            d = np.column_stack([grid.dx[ray], grid.dy[ray], np.ones(len(ray))])
+            o = np.column_stack([grid.x0[ray], grid.y0[ray], np.zeros(len(ray))]) - c
+            # |o + z d|^2 = r^2
+            a, b, cc = (d * d).sum(axis=1), (o * d).sum(axis=1), (o * o).sum(axis=1) - r * r
+            disc = b * b - a * cc
+            root = np.sqrt(np.maximum(disc, 0.0))
+            z_lo = np.where(disc > 0, (-b - root) / a, np.inf)
+            z_hi = np.where(disc > 0, (-b + root) / a, -np.inf)
+            grid.deposit(out, ray, z_lo, z_hi, np.zeros(len(item)), values[item], None)

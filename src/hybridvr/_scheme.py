@@ -225,7 +225,7 @@ class RankFrame:
         return {int(q): np.sort(g, kind="stable") for q, g in zip(ranks, np.split(elements, first[1:]))}
 
     def incoming(self, messages):
-        """Merges received samples; keeps received items for stage 3."""
+        """Merges received samples; keeps received items ([(source, Received)]) for stage 3."""
         self.received = []
         for source, message in enumerate(messages):
             if not message:
@@ -237,7 +237,7 @@ class RankFrame:
             items = self.sampler.unpack(message)
             if items is not None:
                 self.received.append((source, items))
-                self.stats["elements_received"] += len(items) if isinstance(items, list) else items[1]
+                self.stats["elements_received"] += items.count
 
     # --- stage 3 -------------------------------------------------------------------------
     def _count_kept(self, own_units):

@@ -221,52 +221,16 @@ class ProbeGrid:
 
 def probe_items(sampler, scene, footprints, grid, out):
     """Adds the probe-ray arrays of `sampler`'s deferred items (their footprints (n, 7))
-    into `out`: (slices, optical depths) for elements and bricks; (slices, slices x
-    value, -ln miss probabilities) for kernel spheres, which overlap."""
+    into `out` (its :meth:`hybridvr._pieces.PieceSampler.probe`): (slices, optical
+    depths) for elements and bricks; (slices, slices x value, -ln miss probabilities) for
+    kernel spheres, which overlap."""
     grid.set_opacity(scene.tables, scene.opacity_channel, scene.unit_distance)
     if len(footprints) == 0:
         return
-    if hasattr(sampler, "mesh"):
-        _probe_mesh(sampler, scene, footprints, grid, out)
-    elif hasattr(sampler, "centers"):
-        _probe_kernel(sampler, scene, footprints, grid, out)
-    elif hasattr(sampler, "grid"):
-        _probe_grid(sampler, scene, footprints, grid, out)
+    sampler.probe(footprints, grid, out)
 
 
-def _probe_mesh(sampler, scene, footprints, grid, out):
-    piece = sampler.piece
-    spans, count = grid.ray_spans(footprints)
-    hit = np.flatnonzero(count)  # deferred items with a probe ray in their box
-    # Millions of elements a rank (10 M tets on 2 ranks): every k-th hit, counted k
-    # times, predicts the per-tile work as well (each ray still crosses 64+ of them) for
-    # a k-th of the numpy work.
-    step = max(1, len(hit) // (PROBED_ITEMS_PER_RAY * grid.rays_x * grid.rays_y))
-    weight = len(hit) / max(1, len(hit[::step]))
-    hit = hit[::step]
-    cells = sampler.deferred[hit]
-    values, per_node = sampler.fields[scene.opacity_channel]
-    values = np.asarray(values, dtype=np.float64)
-    camera = np.ascontiguousarray(sampler.camera_points.T)  # (3, points)
-    types = piece.cell_types[cells]
-    if np.all(types == 10):  # only tets: four nodes each (the piece may hold other cells too)
-        groups = [(piece.connectivity[piece.offsets[cells][:, None] + np.arange(4)], hit)]
-    else:
-        groups = []
-        starts = piece.offsets[cells]
-        for code, splits in TET_SPLITS.items():
-            which = np.flatnonzero(types == code)
-            if len(which):
-                local = np.asarray(splits, dtype=np.int64)
-                nodes = piece.connectivity[starts[which][:, None, None] + local[None]].reshape(-1, 4)
-                groups.append((nodes, np.repeat(hit[which], len(local))))  # owner: index into deferred
-    for nodes, owner in groups:
-        nodes = nodes.T  # (4, m)
-        node_values = values[nodes] if per_node else values[sampler.deferred[owner]][None]
-        _cast_tets([c[nodes] for c in camera], node_values, spans[:, owner], count[owner], grid, out, weight)
-
-
-def _cast_tets(xyz, node_values, spans, count, grid, out, weight=1.0):
+def cast_tets(xyz, node_values, spans, count, grid, out, weight=1.0):
     """Probe rays through tets with camera-space vertex coordinates xyz = (x, y, z), each
     (4, m); node_values (4, m), or (1, m) for a cell value (in the core: probe.h)."""
     keep = np.flatnonzero(count)
@@ -278,62 +242,6 @@ def _cast_tets(xyz, node_values, spans, count, grid, out, weight=1.0):
                      np.ascontiguousarray(grid.end_slice, dtype=np.int64), grid.rays_x, grid.perspective, f.near, f.far, f.dz,
                      f.samples, grid.bin, grid.bins, np.ascontiguousarray(grid._kappa, dtype=np.float64), grid._kappa_x[0], grid._kappa_x[-1],
                      grid.unit_distance, float(weight), out[0], out[1])
-
-
-def _probe_kernel(sampler, scene, footprints, grid, out):
-    items = sampler.deferred
-    f = scene.frame
-    centers = sampler.centers[items]
-    min_radius = scene.kernel["min_radius"]
-    if min_radius >= 0:
-        floor = np.full(len(items), min_radius)
-    elif f.perspective:  # as the core's kernel_min_radius: 1.5 sample spacings at the centre's depth
-        z = np.maximum(centers[:, 2], f.near)
-        corner = np.sqrt(1.0 + f.tan_half**2 * (1.0 + f.aspect**2))
-        inv_cos = np.minimum(corner, np.linalg.norm(np.column_stack([centers[:, :2], z]), axis=1) / z)
-        floor = 1.5 * np.maximum(2.0 * z * f.tan_half / f.height, f.dz * inv_cos)
-    else:
-        floor = np.full(len(items), 1.5 * max(2.0 * f.parallel_scale / f.height, f.dz))
-    radii = np.maximum(sampler.radii[items], floor)
-    values = np.asarray(sampler.values[scene.opacity_channel], dtype=np.float64)[items]
-    for item, ray in grid.pairs(*grid.ray_spans(footprints)):
-        c, r = centers[item], radii[item]
-        d = np.column_stack([grid.dx[ray], grid.dy[ray], np.ones(len(ray))])
-        o = np.column_stack([grid.x0[ray], grid.y0[ray], np.zeros(len(ray))]) - c
-        # |o + z d|^2 = r^2
-        a, b, cc = (d * d).sum(axis=1), (o * d).sum(axis=1), (o * o).sum(axis=1) - r * r
-        disc = b * b - a * cc
-        root = np.sqrt(np.maximum(disc, 0.0))
-        z_lo = np.where(disc > 0, (-b - root) / a, np.inf)
-        z_hi = np.where(disc > 0, (-b + root) / a, -np.inf)
-        grid.deposit(out, ray, z_lo, z_hi, np.zeros(len(item)), values[item], None)
-
-
-def _probe_grid(sampler, scene, footprints, grid, out):
-    ranges = _core.grid_brick_ranges(sampler.grid)[sampler.deferred]
-    axes = sampler.axes
-    lo = np.column_stack([axes[a][ranges[:, 2 * a]] for a in range(3)])
-    hi = np.column_stack([axes[a][ranges[:, 2 * a + 1]] for a in range(3)])
-    values, _ = sampler.fields[scene.opacity_channel]  # node or cell values: both (i, j, k)-indexed
-    eye, right, up, forward = scene.world_basis
-    for item, ray in grid.pairs(*grid.ray_spans(footprints)):
-        origin = eye + grid.x0[ray, None] * right + grid.y0[ray, None] * up
-        direction = grid.dx[ray, None] * right + grid.dy[ray, None] * up + forward
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t0 = (lo[item] - origin) / direction
-            t1 = (hi[item] - origin) / direction
-        parallel = direction == 0
-        inside = (origin >= lo[item]) & (origin <= hi[item])
-        t_near = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t0, t1))
-        t_far = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t0, t1))
-        z_lo, z_hi = t_near.max(axis=1), t_far.min(axis=1)
-        # The value at the segment's middle (nearest cell or lower node), constant along it.
-        z_mid = 0.5 * (np.maximum(z_lo, scene.frame.near) + np.minimum(z_hi, scene.frame.far))
-        point = origin + np.nan_to_num(z_mid)[:, None] * direction
-        index = [np.clip(np.searchsorted(axes[a], point[:, a], side="right") - 1, 0,
-                         values.shape[a] - 1) for a in range(3)]
-        value = np.asarray(values[index[0], index[1], index[2]], dtype=np.float64)
-        grid.deposit(out, ray, z_lo, z_hi, np.zeros(len(item)), value, grid.kappa_of)
 
 
 # ----------------------------------------------------------------------------- parts
