@@ -225,8 +225,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         background, background_image, background_depth, width, height)
 
     comm = as_comm(comm)
-    guard = comm.failures_end_the_job() if hasattr(comm, "failures_end_the_job") else contextlib.nullcontext()
-    with guard:
+    with comm.failures_end_the_job():
         return _render(data, comm, sampler=sampler, field=field, camera=camera, tf=tf, width=width, height=height, samples=samples,
                        opacity_field=opacity_field, background=background, background_image=background_image,
                        background_depth=background_depth, large_element_samples=large_element_samples,

@@ -86,6 +86,13 @@ def load_pieces(path, comm, **options):
     [(3, 4, 3), (3, 4, 3)]
     """
     comm = as_comm(comm)
+    # Under MPI a failing read (on the one rank that reads, say) must not leave the others
+    # waiting in the exchange: it ends the job with one line naming the rank.
+    with comm.failures_end_the_job():
+        return _load_pieces(path, comm, options)
+
+
+def _load_pieces(path, comm, options):
     size = comm.size
     fmt = FORMATS[options["format"]].name if options.get("format") in FORMATS else format_of(path).name
     if fmt in MAPPED:

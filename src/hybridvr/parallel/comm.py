@@ -8,6 +8,8 @@ written once: each stage runs for every local rank, then the collective moves da
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 REDUCTIONS = {
@@ -42,6 +44,9 @@ class Comm:
     gather(values, root=0)
         The list of every rank's value on the process playing `root`, else None.
     barrier()
+    failures_end_the_job()
+        A context manager: under MPI an exception inside it prints one line naming the
+        rank and ends every rank, so none waits forever in a collective (a no-op here).
     """
 
     size = 1
@@ -69,3 +74,6 @@ class Comm:
 
     def barrier(self):
         pass
+
+    def failures_end_the_job(self):
+        return contextlib.nullcontext()

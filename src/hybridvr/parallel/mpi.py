@@ -96,8 +96,7 @@ class MPIComm(Comm):
             message = f"{type(exc).__name__}: {exc}"
             sys.stderr.write(f"hybridvr: rank {self.rank} of {self.size}: {message}\n")
             sys.stderr.flush()
-            self.comm.Abort(code)
-            raise  # pragma: no cover - Abort does not return
+            _abort(self.comm, code)
 
     def __repr__(self):
         return f"MPIComm(rank {self.rank} of {self.size})"
@@ -105,28 +104,45 @@ class MPIComm(Comm):
 
 def _cut(message, limit):
     """A message (dict of arrays, or None) as a list of pieces of about `limit` bytes
-    at most, each a dict of row ranges of its arrays; [] for None."""
+    at most; [] for None.
+
+    Arrays of one or more dimensions are cut into row ranges; piece k holds the k-th
+    range of every array that has one. Anything else (0-d arrays, Python scalars,
+    strings) is not cut: it travels once, as it is, in the first piece.
+    """
     if message is None:
         return []
-    arrays = {key: np.asarray(value) for key, value in message.items()}
-    share = max(1, limit // max(1, len(arrays)))
+    rows_of = {key: value for key, value in message.items() if isinstance(value, np.ndarray) and value.ndim}
+    share = max(1, limit // max(1, len(rows_of)))
     chunks = {}
-    for key, array in arrays.items():
-        row_bytes = max(1, array.nbytes // max(1, len(array))) if array.ndim else array.nbytes
+    for key, array in rows_of.items():
+        row_bytes = max(1, array.nbytes // max(1, len(array)))
         rows = max(1, share // row_bytes)
-        count = max(1, math.ceil(len(array) / rows)) if array.ndim else 1
+        count = max(1, math.ceil(len(array) / rows))
         chunks[key] = [array] if count == 1 else [array[i * rows:(i + 1) * rows] for i in range(count)]
-    return [{key: parts[k] for key, parts in chunks.items() if k < len(parts)}
-            for k in range(max(len(parts) for parts in chunks.values()))] if chunks else [{}]
+    pieces = [{key: parts[k] for key, parts in chunks.items() if k < len(parts)}
+              for k in range(max((len(parts) for parts in chunks.values()), default=1))]
+    pieces[0].update((key, value) for key, value in message.items() if key not in rows_of)
+    # Piece 0 lists the keys in the message's order, so the joined dict has that order too.
+    pieces[0] = {key: pieces[0][key] for key in message}
+    return pieces
 
 
 def _join(parts):
-    """The message _cut made `parts` of (None when nothing came)."""
+    """The message _cut made `parts` of (None when nothing came): the row ranges of
+    each cut array concatenated, every other entry as the first piece holds it."""
     if not parts:
         return None
-    if len(parts) == 1:
-        return parts[0]
-    return {key: np.concatenate([p[key] for p in parts if key in p]) for key in parts[0]}
+    first, rest = parts[0], parts[1:]
+    return {key: np.concatenate([first[key], *(p[key] for p in rest if key in p)])
+            if any(key in p for p in rest) else first[key] for key in first}
+
+
+def _abort(comm, code):
+    """Ends every rank of `comm`. MPICH's Abort can return before the launcher kills this
+    process; exiting at once keeps the caller from printing the error a second time."""
+    comm.Abort(code)
+    os._exit(code)
 
 
 def _abort_on_uncaught_exceptions(MPI):
@@ -139,7 +155,7 @@ def _abort_on_uncaught_exceptions(MPI):
     def hook(kind, value, tb):
         previous(kind, value, tb)
         sys.stderr.flush()
-        MPI.COMM_WORLD.Abort(130 if issubclass(kind, KeyboardInterrupt) else 1)
+        _abort(MPI.COMM_WORLD, 130 if issubclass(kind, KeyboardInterrupt) else 1)
 
     hook._hybridvr_aborts = True
     sys.excepthook = hook
