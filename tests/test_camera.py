@@ -142,19 +142,45 @@ def test_fit_matches_vtk_reset_camera_for_the_unit_cube():
     np.testing.assert_allclose(camera.direction_of_projection, -np.ones(3) / math.sqrt(3.0))
 
 
+def _inside_image(screen, width, height, tolerance=1e-9):
+    return bool(np.all(screen[:, :2] >= -0.5 - tolerance) and np.all(screen[:, 0] <= width - 0.5 + tolerance)
+                and np.all(screen[:, 1] <= height - 0.5 + tolerance))
+
+
+@pytest.mark.parametrize("size", [(64, 48), (30, 80), (10, 100)])
 @pytest.mark.parametrize("parallel_projection", [False, True])
 @pytest.mark.parametrize("direction", DIRECTIONS)
-def test_fit_shows_every_corner_of_the_box(direction, parallel_projection):
-    camera = Camera.fit(BOX, direction=direction, parallel_projection=parallel_projection)
-    width, height, samples = 64, 48, 32
+def test_fit_shows_every_corner_of_the_box(direction, parallel_projection, size):
+    width, height, samples = *size, 32
+    camera = Camera.fit(BOX, direction=direction, parallel_projection=parallel_projection, aspect=width / height)
     screen = screen_of(camera.frame(BOX, width, height, samples), corners(BOX))
-    tolerance = 1e-9
-    assert np.all(screen[:, :2] >= -0.5 - tolerance)
-    assert np.all(screen[:, 0] <= width - 0.5 + tolerance)
-    assert np.all(screen[:, 1] <= height - 0.5 + tolerance)
+    assert _inside_image(screen, width, height)
     # Near/far hug the data: corners fill the depth range exactly.
     assert screen[:, 2].min() == pytest.approx(-0.5, abs=1e-9)
     assert screen[:, 2].max() == pytest.approx(samples - 0.5, abs=1e-9)
+
+
+@pytest.mark.parametrize("aspect", [0.1, 0.375, 1.0, 2.5])
+def test_fit_puts_the_bounding_sphere_in_the_narrower_view_angle(aspect):
+    # VTK's vtkRenderer::ResetCamera: the sphere's angular radius seen from the camera is
+    # half the narrower view angle (vertical 30 degrees, horizontal from the aspect).
+    radius = math.sqrt(4.0**2 + 1.5**2 + 1.5**2) / 2.0  # BOX's bounding sphere
+    half_vertical = math.radians(15.0)
+    half_horizontal = math.atan(math.tan(half_vertical) * aspect)
+    camera = Camera.fit(BOX, aspect=aspect)
+    assert math.asin(radius / camera.distance) == pytest.approx(min(half_vertical, half_horizontal), rel=1e-12)
+    parallel = Camera.fit(BOX, aspect=aspect, parallel_projection=True)
+    half_width, half_height = parallel.parallel_scale * aspect, parallel.parallel_scale
+    assert min(half_width, half_height) == pytest.approx(radius, rel=1e-12)
+
+
+def test_the_square_fit_cuts_a_tall_image_and_the_aspect_fit_does_not():
+    width, height = 30, 80
+    cut = Camera.fit(BOX, direction=(0.3, 0.2, -1.0))  # aspect 1: the old, vertical-only fit
+    fitted = Camera.fit(BOX, direction=(0.3, 0.2, -1.0), aspect=width / height)
+    assert not _inside_image(screen_of(cut.frame(BOX, width, height, 8), corners(BOX)), width, height)
+    assert _inside_image(screen_of(fitted.frame(BOX, width, height, 8), corners(BOX)), width, height)
+    assert Camera.fit(BOX, aspect=3.0).distance == Camera.fit(BOX).distance  # wide images: the vertical fit
 
 
 def test_fit_replaces_a_view_up_parallel_to_the_direction():
@@ -362,6 +388,10 @@ def test_fit_and_inside_and_from_dict_reject_bad_arguments():
         Camera.fit(UNIT_CUBE, direction=(0, 0, 0))
     with pytest.raises(InvalidCameraError, match=r"^view_angle = 180.0, expected 0 < view_angle"):
         Camera.fit(UNIT_CUBE, view_angle=180)
+    with pytest.raises(InvalidParameterError, match=r"^aspect = 0.0, expected aspect > 0"):
+        Camera.fit(UNIT_CUBE, aspect=0)
+    with pytest.raises(InvalidParameterError, match=r"^aspect = nan, expected a finite number"):
+        Camera.fit(UNIT_CUBE, aspect=float("nan"))
     with pytest.raises(InvalidCameraError, match=r"^view_up = \(0.0, 0.0, 0.0\), expected a non"):
         Camera.inside(UNIT_CUBE, view_up=(0, 0, 0))
     with pytest.raises(InvalidParameterError, match=r"^bounds\[1\] = -1.0 < bounds\[0\] = 0.0"):

@@ -771,3 +771,18 @@ def test_more_than_100000_samples_need_force():
         hybridvr.render(mesh, width=2, height=2, samples=10, force="yes")
     result = hybridvr.render(mesh, width=2, height=2, samples=100_001, force=True)
     assert result.stats["samples_stage1"] + result.stats["samples_stage3"] > 0
+
+
+def test_default_camera_fits_the_data_into_a_tall_image():
+    # The fitted camera honours the image aspect (Camera.fit(aspect=), as ParaView's Reset
+    # Camera): in an image three times taller than wide, the square fit cut an opaque box
+    # off left and right; the default camera leaves the first and last columns empty.
+    mesh, tf = box_mesh(value=1.0), constant_tf(0.9, 0.1)
+    tall = hybridvr.render(mesh, "c", transfer_function=tf, width=16, height=48, samples=24)
+    assert tall.rgba[..., 3].max() > 0.5 and not tall.rgba[:, [0, -1], 3].any()
+    assert tall.camera.distance == Camera.fit(mesh.bounds, aspect=16 / 48).distance
+    square_fit = hybridvr.render(mesh, "c", transfer_function=tf, camera=Camera.fit(mesh.bounds), width=16,
+                                 height=48, samples=24)
+    assert square_fit.rgba[:, [0, -1], 3].any()
+    wide = hybridvr.render(mesh, "c", transfer_function=tf, width=48, height=16, samples=24)
+    assert wide.camera.distance == Camera.fit(mesh.bounds).distance  # wide images: the vertical fit, as before

@@ -228,12 +228,14 @@ class Camera:
 
     @classmethod
     def fit(cls, bounds, *, direction=(-1.0, -1.0, -1.0), view_up=(0.0, 0.0, 1.0),
-            view_angle=30.0, parallel_projection=False):
-        """Frame `bounds` like VTK's ``vtkRenderer::ResetCamera``.
+            view_angle=30.0, parallel_projection=False, aspect=1.0):
+        """Frame `bounds` like VTK's ``vtkRenderer::ResetCamera`` (ParaView's Reset Camera).
 
-        The camera looks along `direction` at the box centre, from the distance
-        at which the box's bounding sphere just fits `view_angle`.  The fit is
-        vertical: in images taller than wide, the sides can be cut off.
+        The camera looks along `direction` at the box centre, from the distance at
+        which the box's bounding sphere just fits the narrower field of view: the
+        vertical `view_angle` for images at least as wide as tall (``aspect >= 1``),
+        else the horizontal one, ``2 atan(tan(view_angle / 2) aspect)``. So the whole
+        box is in view whatever the image's shape.
 
         Parameters
         ----------
@@ -246,7 +248,11 @@ class Camera:
         view_angle : float
             Vertical view angle in degrees.
         parallel_projection : bool
-            Orthographic, with ``parallel_scale`` the bounding sphere's radius.
+            Orthographic, with ``parallel_scale`` the bounding sphere's radius
+            (divided by `aspect` when that is below 1).
+        aspect : float
+            Image width / height the camera is for (default 1: the fit of a square
+            image, which is also that of any wider one).
 
         Examples
         --------
@@ -255,15 +261,28 @@ class Camera:
         [0.5 0.5 0.5]
         >>> math.isclose(camera.distance, (3 ** 0.5 / 2) / math.sin(math.radians(15)))
         True
+
+        An image half as wide as tall fits the sphere into its horizontal angle:
+
+        >>> tall = Camera.fit((0, 1, 0, 1, 0, 1), aspect=0.5)
+        >>> half_width = math.atan(0.5 * math.tan(math.radians(15)))
+        >>> math.isclose(tall.distance, (3 ** 0.5 / 2) / math.sin(half_width))
+        True
         """
         box = _bounds(bounds)
         direction = _vector(direction, "direction", InvalidParameterError, nonzero=True)
         view_angle = _view_angle(view_angle)
+        aspect = _number(aspect, "aspect", InvalidParameterError, low=0.0, rule="aspect > 0")
         center, radius = _center_radius(box)
-        distance = radius / math.sin(math.radians(view_angle) / 2.0)
+        half_angle = math.radians(view_angle) / 2.0
+        parallel_scale = radius
+        if aspect < 1.0:  # taller than wide: the horizontal angle is the narrower one
+            half_angle = math.atan(math.tan(half_angle) * aspect)
+            parallel_scale = radius / aspect
+        distance = radius / math.sin(half_angle)
         return cls(center - distance * _unit(direction), center,
                    view_up=_usable_up(direction, view_up), view_angle=view_angle,
-                   parallel_projection=parallel_projection, parallel_scale=radius)
+                   parallel_projection=parallel_projection, parallel_scale=parallel_scale)
 
     @classmethod
     def inside(cls, bounds, *, view_up=(0.0, 0.0, 1.0), view_angle=30.0):

@@ -118,7 +118,8 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         Colour field: ``"name"``, or ``"name:magnitude"`` / ``"name:x"`` of a vector
         field. Default: the first point field, else the first cell field.
     camera : Camera, optional
-        Default: ``Camera.fit(data.bounds)``, near/far hugging the data.
+        Default: ``Camera.fit(data.bounds, aspect=width / height)`` (the whole data
+        in view, as ParaView's Reset Camera), near/far hugging the data.
     transfer_function : TransferFunction, optional
         Default: viridis over the colour field's range and a linear opacity ramp.
     width, height : int
@@ -368,7 +369,7 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     bounds = tuple(float(v) for pair in zip(lows, highs) for v in pair)
     counts = comm.allgather([piece.num_cells for piece in pieces])
     first_ids = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    camera = camera if camera is not None else Camera.fit(bounds)
+    camera = camera if camera is not None else Camera.fit(bounds, aspect=width / height)
     frame = camera.frame(bounds, width, height, samples, force=True)  # samples checked by render
     tables = tf.tables(ranges[0], ranges[-1])
     unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
