@@ -641,7 +641,8 @@ def test_random_bytes_are_read_errors(tmp_path):
 def test_content_must_match_extension(tmp_path):
     meshio.write(tmp_path / "real.vtk", to_meshio(*mixed_mesh()))
     os.replace(tmp_path / "real.vtk", tmp_path / "fake.vtu")
-    with pytest.raises(ReadError, match=r"fake\.vtu: content does not match the extension .* expected a VTK XML"):
+    with pytest.raises(ReadError, match=r"fake\.vtu: not a VTK XML unstructured grid .*: the content is a legacy VTK "
+                                        r"file .*; read it with --format vtk \(format='vtk'\), or rename it to \.vtk$"):
         hio.load(tmp_path / "fake.vtu")
     (tmp_path / "fake.lammpstrj").write_text("3\ncomment\nC 0 0 0\n")
     with pytest.raises(ReadError, match=r"fake\.lammpstrj: does not start with 'ITEM: TIMESTEP'"):

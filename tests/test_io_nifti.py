@@ -188,7 +188,7 @@ def test_truncated_and_garbage_files_are_read_errors(tmp_path):
                                          r"byte 352 needs 32352: the file is cut short"):
         hio.load(tmp_path / "cut.nii")
     (tmp_path / "header.nii").write_bytes(data[:200])
-    with pytest.raises(ReadError, match=r"header\.nii: not a NIfTI file"):
+    with pytest.raises(ReadError, match=r"header\.nii: not a NIfTI-1 or NIfTI-2 file: the content is binary data"):
         hio.load(tmp_path / "header.nii")
     packed = gzip.compress(data)
     (tmp_path / "cut.nii.gz").write_bytes(packed[:len(packed) // 2])
@@ -200,7 +200,8 @@ def test_truncated_and_garbage_files_are_read_errors(tmp_path):
         with pytest.raises(ReadError, match=rf"{name.replace('.', '[.]')}: "):
             hio.load(tmp_path / name)
     (tmp_path / "packed.nii").write_bytes(packed)
-    with pytest.raises(ReadError, match=r"packed\.nii: not a NIfTI file \(gzip data: name the file \.nii\.gz\)"):
+    with pytest.raises(ReadError, match=r"packed\.nii: not a NIfTI-1 or NIfTI-2 file: the content is gzip-compressed "
+                                        r"data \(a NIfTI image inside\); .*name it \*\.nii\.gz$"):
         hio.load(tmp_path / "packed.nii")
 
 
@@ -214,7 +215,8 @@ def test_wrong_extensions_are_read_errors(tmp_path):
         hio.load(tmp_path / "scan.h5")
     np.save(tmp_path / "array.npy", phantom())
     (tmp_path / "array.nii").write_bytes((tmp_path / "array.npy").read_bytes())
-    with pytest.raises(ReadError, match=r"array\.nii: not a NIfTI file \(starts with b'\\x93NUMPY"):
+    with pytest.raises(ReadError, match=r"array\.nii: not a NIfTI-1 or NIfTI-2 file: the content is a NumPy \.npy "
+                                        r"array; read it with --format npy"):
         hio.load(tmp_path / "array.nii")
     assert hio.load(tmp_path / "scan.nia", format="nifti").dims == (14, 12, 10)
 

@@ -795,11 +795,12 @@ def test_content_of_another_type(tmp_path):
     grid, _ = unstructured_data()
     path = write(grid, tmp_path / "mesh.vtu")
     shutil.copy(path, tmp_path / "fake.vti")
-    with pytest.raises(ReadError, match=r"fake\.vti: a VTK XML UnstructuredGrid file, expected ImageData \(\.vti\); "
-                                        r"UnstructuredGrid files are read from \.vtu"):
+    with pytest.raises(ReadError, match=r"fake\.vti: not a VTK XML ImageData \(\.vti\) file: the content is a VTK XML "
+                                        r"UnstructuredGrid file .*--format vtu \(format='vtu'\), or rename it to \.vtu$"):
         hio.load(tmp_path / "fake.vti")
     shutil.copy(path, tmp_path / "fake.pvtu")
-    with pytest.raises(ReadError, match=r"fake\.pvtu: a VTK XML UnstructuredGrid file, expected PUnstructuredGrid"):
+    with pytest.raises(ReadError, match=r"fake\.pvtu: not a VTK XML PUnstructuredGrid \(\.pvtu\) file: the content is a VTK "
+                                        r"XML UnstructuredGrid file"):
         hio.load(tmp_path / "fake.pvtu")
 
 

@@ -3,6 +3,8 @@ selection (:func:`select_field`) is shared by every kind."""
 
 from __future__ import annotations
 
+import difflib
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -69,11 +71,79 @@ def _scalar_from(values, name, component, item_ndim=1):
     return np.asarray(values[..., index], dtype=np.float64)
 
 
+#: Names (lower case, without '_', '-', ' ' or ':') of identifier and bookkeeping columns:
+#: LAMMPS (id, type, mol, proc, image flags ix iy iz), VTK (vtkGhostType, ...), Exodus
+#: (ObjectId, GlobalNodeId, ...), meshio (gmsh:physical, medit:ref, ...), and the usual ones.
+BOOKKEEPING_NAMES = frozenset("""
+    id ids gid pid globalid index idx type types typeid mol molecule moleculeid proc procp1 rank processid
+    element elements elem elementid elementids elementblockids block blockid blockids part partid object objectid
+    cell cellid cellids point pointid pointids node nodeid nodeids globalnodeid globalelementid
+    pedigreenodeid pedigreeelementid ix iy iz ghost ghosts ghosttype ghostlevel ghostlevels mask flag flags
+    gmshphysical gmshgeometrical gmshdimtags mediref meditref tetgenref flac3dzone avsucdmaterial
+""".split())
+#: Suffixes of identifier names: "cell_id", "volume_ids", "GlobalNodeId", "vtkOriginalCellIds".
+#: (Case-sensitive after a lower-case letter, so that "fluid" and "void" are not ids.)
+_ID_SUFFIX = re.compile(r"(?:(?i:[_\s:.-]ids?)|[a-z](?:Id|Ids|ID|IDs))$")
+
+
+def is_bookkeeping(name):
+    """True when field `name` looks like an identifier or bookkeeping column (ids, types,
+    ranks, block numbers, ghost flags, image flags), not a physical quantity.
+
+    Examples
+    --------
+    >>> [n for n in ("id", "type", "vx", "c_pe", "vtkGhostType", "GlobalNodeId", "volume_id", "T") if is_bookkeeping(n)]
+    ['id', 'type', 'vtkGhostType', 'GlobalNodeId', 'volume_id']
+    """
+    key = re.sub(r"[\s_:.-]", "", name).lower()
+    if key in BOOKKEEPING_NAMES or key.startswith("vtk"):
+        return True
+    return bool(_ID_SUFFIX.search(name))
+
+
+def default_field(point_data, cell_data=None):
+    """The field rendered when none is named: the first point field, else the first cell
+    field, that is not an identifier or bookkeeping column (:func:`is_bookkeeping`);
+    when every field is one, the first field. None when there is no field.
+
+    Examples
+    --------
+    >>> default_field({"id": [1, 2], "type": [1, 1], "vx": [0.0, 1.0], "c_pe": [-3.5, -3.4]})
+    'vx'
+    >>> default_field({"vtkOriginalCellIds": [0]}, {"T": [300.0]}), default_field({}, {"volume_id": [3]})
+    ('T', 'volume_id')
+    """
+    names = [*point_data, *(cell_data or {})]
+    physical = [name for name in names if not is_bookkeeping(name)]
+    return (physical or names or [None])[0]
+
+
+def missing_field(name, known, where="the data"):
+    """The FieldError for field `name` that is not among the names `known`: it lists
+    them, closest first ("did you mean 'T'?"), `where` naming what was searched.
+
+    Examples
+    --------
+    >>> print(missing_field("temp", ["T", "Temp", "rho"]))
+    field 'temp' not found (did you mean 'Temp'?); the data has 'T', 'Temp', 'rho'
+    """
+    by_lower = {}
+    for candidate in known:
+        by_lower.setdefault(candidate.lower(), candidate)
+    close = difflib.get_close_matches(name.lower(), list(by_lower), n=3, cutoff=0.6)
+    if not close and len(name) <= 2:  # "t" for "T": too short for a ratio
+        close = [n for n in by_lower if n == name.lower()]
+    hint = f" (did you mean {' or '.join(repr(by_lower[c]) for c in close)}?)" if close else ""
+    listed = ", ".join(map(repr, known)) or "no fields"
+    return FieldError(f"field {name!r} not found{hint}; {where} has {listed}")
+
+
 def select_field(point_data, cell_data, spec, item_ndim=1):
     """Find field `spec` ("name", "name:magnitude", "name:x", "name:1") among the data.
 
-    ``spec=None`` takes the first point field, else the first cell field. The first
-    `item_ndim` axes of a field index its points or cells (3 for grids).
+    ``spec=None`` takes :func:`default_field`'s (the first point field, else cell field,
+    that is not an identifier or bookkeeping column). The first `item_ndim` axes of a
+    field index its points or cells (3 for grids).
 
     Raises
     ------
@@ -81,11 +151,8 @@ def select_field(point_data, cell_data, spec, item_ndim=1):
         If the field does not exist (the message lists the fields there are).
     """
     if spec is None:
-        if point_data:
-            spec = next(iter(point_data))
-        elif cell_data:
-            spec = next(iter(cell_data))
-        else:
+        spec = default_field(point_data, cell_data)
+        if spec is None:
             raise FieldError("the data has no point or cell field to render")
     if not isinstance(spec, str):
         raise FieldError(f"field = {spec!r}, expected a field name (str)")
@@ -94,8 +161,7 @@ def select_field(point_data, cell_data, spec, item_ndim=1):
     for data, per_node in ((point_data, True), (cell_data, False)):
         if name in data:
             return SelectedField(spec, _scalar_from(data[name], name, component, item_ndim), per_node)
-    known = [*point_data, *cell_data]
-    raise FieldError(f"field {name!r} not found; the data has {', '.join(map(repr, known)) or 'no fields'}")
+    raise missing_field(name, [*point_data, *cell_data])
 
 
 class UnstructuredMesh:

@@ -164,6 +164,11 @@ _KINDS = {
 
 def _kind(archive, path):
     if "kind" not in archive.files:
+        if "points" not in archive.files:  # neither layout: some other program's archive
+            names = sorted(archive.files)
+            shown = ", ".join(map(repr, names[:8])) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+            raise ReadError(f"{path} is not a hybridvr .npz file: it has no 'kind' entry and no 'points' array "
+                            f"(it holds {shown or 'no arrays'}); the layout is described in hybridvr.npz")
         return "unstructured"
     value = archive["kind"]
     if value.ndim != 0 or value.dtype.kind not in "US":
@@ -186,8 +191,9 @@ def load_npz(path):
     Raises
     ------
     ReadError
-        If the file is missing, is not an .npz archive, has an unknown ``kind`` or
-        lacks an array its kind needs (naming the file and the key). Malformed
+        If the file is missing, is not an .npz archive, is not one in this layout
+        (neither ``kind`` nor ``points``), has an unknown ``kind`` or lacks an array its
+        kind needs (naming the file and the key). Malformed
         arrays raise InvalidMeshError naming ``FILE: array``.
 
     Examples

@@ -37,6 +37,7 @@ from pathlib import Path
 
 from ..errors import InvalidMeshError, InvalidParameterError, ReadError
 from . import _common
+from ._content import mismatch
 from .arrays import read_npy, read_raw
 from .hdf5 import read_hdf5
 from .lammps import read_lammps
@@ -155,9 +156,9 @@ def _filter_npz(path, data, field):
 
 def _read_npz(path, field):
     from ..npz import load_npz
-    head = _common.head(path, 4)
-    if head not in (b"PK\x03\x04", b"PK\x05\x06"):
-        raise ReadError(f"{path}: not an .npz archive (starts with {head!r}, expected a zip archive, b'PK\\x03\\x04')")
+    head = _common.head(path, 4096)
+    if not head.startswith((b"PK\x03\x04", b"PK\x05\x06")):
+        raise mismatch(path, head, "an .npz archive (a zip archive, b'PK\\x03\\x04')", reading="npz")
     try:
         data = load_npz(path)
     except InvalidMeshError as exc:

@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FieldError, InvalidMeshError, InvalidParameterError, ReadError
+from ..mesh import missing_field
 from ..points import PointCloud
+from ._content import mismatch
 
 #: The attribute every data set returned by :func:`hybridvr.io.load` carries.
 NOTES_ATTRIBUTE = "read_notes"
@@ -67,8 +69,7 @@ def head(path, size=4096):
 def expect_text(path, data, what):
     """Raise ReadError unless `data` (the start of a file) looks like text."""
     if b"\x00" in data[:4096]:
-        raise ReadError(f"{path}: binary content (a NUL byte in the first {min(len(data), 4096)} bytes), "
-                        f"expected {what}")
+        raise mismatch(path, data[:4096], f"{what} (text)")
     try:
         data[:4096].decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -228,8 +229,8 @@ def keep_fields(path, fields, specs, *, also=None):
                     keep_also[name] = also[name]
                 break
         else:
-            known = ", ".join(map(repr, [*fields, *also])) or "no fields"
-            raise FieldError(f"{path}: field {spec!r} not found; the file has {known}")
+            error = missing_field(spec, [*fields, *also], where="the file")
+            raise FieldError(f"{path}: {error}")
     return keep, keep_also
 
 

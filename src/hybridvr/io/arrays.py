@@ -28,6 +28,7 @@ import numpy as np
 from ..errors import InvalidParameterError, ReadError
 from ..rectilinear import ORDERS, RectilinearGrid
 from . import _common
+from ._content import mismatch
 
 __all__ = ["read_npy", "read_raw", "MAX_COMPONENTS"]
 
@@ -110,10 +111,9 @@ def read_npy(path, *, field=None, order=None, spacing=None, origin=None, dims=No
     ((2, 3, 4), (0.0, 0.5, 0.0, 1.0, 0.0, 1.5), ['rho'])
     """
     path = Path(path)
-    head = _common.head(path, 8)
+    head = _common.head(path, 4096)
     if not head.startswith(_NPY_MAGIC):
-        raise ReadError(f"{path}: not an .npy file (starts with {head!r}, expected the NumPy magic "
-                        f"{_NPY_MAGIC!r})")
+        raise mismatch(path, head, f"an .npy file (the NumPy magic {_NPY_MAGIC!r})", reading="npy")
     try:
         array = np.load(path, mmap_mode="r", allow_pickle=False)
     except Exception as exc:  # numpy's header parser raises many kinds on a damaged header (TokenError, ...)

@@ -36,6 +36,7 @@ from ..errors import HybridVRError, InvalidParameterError, ReadError
 from ..points import PointCloud
 from ..rectilinear import RectilinearGrid, block_ranges
 from . import _common, arrays
+from ._content import mismatch
 from ._optional import require
 
 __all__ = ["read_hdf5", "read_hdf5_pieces", "POSITION_NAMES"]
@@ -189,9 +190,9 @@ def _opened(path):
     h5py = require("h5py", "HDF5 files")
     if not path.is_file():
         raise ReadError(f"{path}: no such file")
-    head = _common.head(path, 8)
-    if head != _HDF5_MAGIC and not h5py.is_hdf5(str(path)):
-        raise ReadError(f"{path}: not an HDF5 file (starts with {head!r}, expected {_HDF5_MAGIC!r})")
+    head = _common.head(path, 4096)
+    if not head.startswith(_HDF5_MAGIC) and not h5py.is_hdf5(str(path)):
+        raise mismatch(path, head, f"an HDF5 file ({_HDF5_MAGIC!r})", reading="hdf5")
     try:
         with h5py.File(path, "r") as handle:
             yield handle

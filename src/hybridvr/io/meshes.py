@@ -45,6 +45,7 @@ from ..errors import HybridVRError, ReadError
 from ..mesh import CELL_BLOCKS, UnstructuredMesh
 from ..rectilinear import RectilinearGrid
 from . import _common
+from ._content import mismatch, vtk_xml_type
 from ._optional import require
 
 __all__ = ["from_meshio", "read_meshio", "LINEAR_CELLS", "CORNER_CELLS", "MESHIO_FORMATS"]
@@ -332,16 +333,9 @@ def _sniff(path, fmt):
         raise ReadError(f"{path}: empty file, expected {what}")
     text = head.lstrip(b"\xef\xbb\xbf").lstrip()
     if not any(text.startswith(s) for s in starts):
-        raise ReadError(f"{path}: content does not match the extension (starts with {head[:24]!r}), expected {what}")
-    if fmt == "vtu":
-        found = re.search(rb'<VTKFile[^>]*type="(\w+)"', head)
-        if found and found.group(1) != b"UnstructuredGrid":
-            kind = found.group(1).decode()
-            extension = {"ImageData": ".vti", "RectilinearGrid": ".vtr", "StructuredGrid": ".vts",
-                         "PolyData": ".vtp"}.get(kind)
-            hint = f"rename it to {extension} or pass format={extension[1:]!r}" if extension else \
-                "hybridvr does not read this kind of VTK file"
-            raise ReadError(f"{path}: a VTK XML {kind} file; .vtu reading takes UnstructuredGrid ({hint})")
+        raise mismatch(path, head, what, reading=fmt)
+    if fmt == "vtu" and vtk_xml_type(head) not in ("UnstructuredGrid", None):
+        raise mismatch(path, head, what, reading=fmt)
     return head
 
 

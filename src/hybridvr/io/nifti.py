@@ -37,6 +37,7 @@ from ..curvilinear import CurvilinearGrid
 from ..errors import HybridVRError, ReadError
 from ..rectilinear import RectilinearGrid, block_ranges
 from . import _common, arrays
+from ._content import mismatch
 from ._optional import require
 
 __all__ = ["read_nifti", "read_nifti_pieces"]
@@ -46,7 +47,6 @@ AXIS_TOLERANCE = 1e-6
 
 _NIFTI1_MAGIC = b"n+1\x00"
 _NIFTI2_MAGIC = b"n+2\x00\r\n\x1a\n"
-_GZIP_MAGIC = b"\x1f\x8b"
 
 
 def _check_header(path):
@@ -61,9 +61,7 @@ def _check_header(path):
         raise ReadError(f"{path}: the header of a NIfTI-1 .hdr/.img pair (magic b'ni1\\x00'); hybridvr reads "
                         "single-file images (.nii, .nii.gz): convert it, e.g. nibabel.save(nibabel.load(hdr), "
                         "'image.nii')")
-    hint = " (gzip data: name the file .nii.gz)" if head.startswith(_GZIP_MAGIC) else ""
-    raise ReadError(f"{path}: not a NIfTI file{hint} (starts with {head[:8]!r}; expected a header of 348 bytes "
-                    f"with magic {_NIFTI1_MAGIC!r} at byte 344, or of 540 bytes with magic {_NIFTI2_MAGIC!r})")
+    raise mismatch(path, head, "a NIfTI-1 or NIfTI-2 file", reading="nifti")
 
 
 def _field_name(path, field):

@@ -33,6 +33,7 @@ import numpy as np
 
 from ..errors import FieldError, HybridVRError, InvalidParameterError, MissingDependencyError, ReadError
 from . import _common
+from ._content import VTK_XML_FORMATS, mismatch, vtk_xml_type
 from ._optional import require
 from ._vtkxml import check_sizes
 from .vtkobjects import (GHOST, LowerDimensional, StructuredPatch, convert, crop_ghosts, merge, patch_data,
@@ -55,10 +56,7 @@ READERS = {"ImageData": "vtkXMLImageDataReader", "RectilinearGrid": "vtkXMLRecti
            "StructuredGrid": "vtkXMLStructuredGridReader", "UnstructuredGrid": "vtkXMLUnstructuredGridReader",
            "PolyData": "vtkXMLPolyDataReader"}
 #: The extension of each XML type, to say which one a mislabelled file should have.
-EXTENSION_OF = {"ImageData": ".vti", "RectilinearGrid": ".vtr", "StructuredGrid": ".vts", "PolyData": ".vtp",
-                "UnstructuredGrid": ".vtu", "PImageData": ".pvti", "PRectilinearGrid": ".pvtr",
-                "PStructuredGrid": ".pvts", "PUnstructuredGrid": ".pvtu", "vtkMultiBlockDataSet": ".vtm",
-                "Collection": ".pvd"}
+EXTENSION_OF = {kind: f".{fmt}" for kind, fmt in VTK_XML_FORMATS.items()}
 #: Older names of the multiblock type that the same layout carries.
 _MULTIBLOCK_TYPES = ("vtkMultiBlockDataSet", "vtkMultiGroupDataSet")
 
@@ -126,16 +124,10 @@ def _sniff(path, expected):
     """The <VTKFile type=...> of `path`, which must be one of `expected`; anything else
     (not XML, another type) is a ReadError naming the file."""
     head = _head(path)
-    text = head.lstrip(b"\xef\xbb\xbf").lstrip()
-    found = re.search(rb'<VTKFile\b[^>]*?\btype\s*=\s*"(\w+)"', head)
-    wanted = " or ".join(f"{t} ({EXTENSION_OF[t]})" for t in expected if t in EXTENSION_OF)
-    if not (text.startswith(b"<?xml") or text.startswith(b"<VTKFile")) or not found:
-        raise ReadError(f"{path}: content does not match the extension (starts with {head[:24]!r}), expected a VTK "
-                        f"XML file (<VTKFile type=\"{expected[0]}\">)")
-    kind = found.group(1).decode()
+    kind = vtk_xml_type(head)
     if kind not in expected:
-        other = f"; {kind} files are read from {EXTENSION_OF[kind]}" if kind in EXTENSION_OF else ""
-        raise ReadError(f"{path}: a VTK XML {kind} file, expected {wanted}{other}")
+        wanted = " or ".join(f"{t} ({EXTENSION_OF[t]})" for t in expected if t in EXTENSION_OF)
+        raise mismatch(path, head, f"a VTK XML {wanted} file", reading=VTK_XML_FORMATS.get(expected[0]))
     return kind
 
 
