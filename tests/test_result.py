@@ -180,3 +180,45 @@ def test_saved_file_has_the_usual_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(os.stat(path).st_mode) == 0o666 & ~umask
+
+
+@pytest.mark.parametrize("name, fmt", [("out.tif", "TIFF"), ("out.TIFF", "TIFF"), ("out.png", "PNG")])
+@pytest.mark.parametrize("transparent", [False, True])
+def test_save_lossless_formats_from_the_extension(rendered, tmp_path, name, fmt, transparent):
+    path = rendered.save(tmp_path / name, transparent=transparent)
+    with Image.open(path) as image:
+        assert image.format == fmt and image.mode == ("RGBA" if transparent else "RGB")
+        np.testing.assert_array_equal(np.asarray(image), rendered.rgba8() if transparent else rendered.image())
+
+
+@pytest.mark.parametrize("name", ["out.jpg", "out.jpeg", "out.JPG"])
+def test_save_jpeg_from_the_extension(tmp_path, name):
+    # A smooth picture, so that JPEG at quality 95 is close to it pixel by pixel.
+    y, x = np.mgrid[0:48, 0:64] / 64.0
+    rgba = np.stack([x, y, 0.5 * (x + y), np.full_like(x, 1.0)], axis=-1).astype(np.float32)
+    result = RenderResult(rgba, {}, background=(0.0, 0.0, 0.0))
+    path = result.save(tmp_path / name)
+    assert path.read_bytes()[:3] == b"\xff\xd8\xff"  # not PNG bytes under a .jpg name
+    with Image.open(path) as image:
+        assert image.format == "JPEG" and image.mode == "RGB"
+        error = np.abs(np.asarray(image).astype(int) - result.image().astype(int))
+    assert error.mean() < 1.5 and error.max() <= 8
+
+
+@pytest.mark.parametrize("name, message", [
+    ("out.bmp", r"out\.bmp: unknown output extension \.bmp; hybridvr writes \.png, \.jpg, \.jpeg, \.tif, \.tiff, \.npy$"),
+    ("out", r"out: no file extension; hybridvr writes \.png, \.jpg, \.jpeg, \.tif, \.tiff, \.npy$"),
+    ("out.png.gz", r"unknown output extension \.gz"),
+])
+def test_save_to_an_unknown_extension_writes_nothing(rendered, tmp_path, name, message):
+    with pytest.raises(OutputError, match=message):
+        rendered.save(tmp_path / name)
+    with pytest.raises(OutputError, match=message):
+        hybridvr.result.output_format(tmp_path / name)  # the check a caller makes before rendering
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_transparent_jpeg_is_refused(rendered, tmp_path):
+    with pytest.raises(OutputError, match=r"out\.jpg: JPEG has no alpha channel .*; use \.png or \.tif$"):
+        rendered.save(tmp_path / "out.jpg", transparent=True)
+    assert os.listdir(tmp_path) == []

@@ -66,3 +66,9 @@ class MissingDependencyError(HybridVRError, ImportError):
 
 class OutputError(HybridVRError, OSError):
     """An output file cannot be written (missing folder, no permission, refusal to overwrite)."""
+
+
+class TransferFunctionWarning(UserWarning):
+    """The transfer function misses the data: its range or opacity points lie outside the
+    field's range, or its opacity is 0 (or 1) over all of it. A warning, not an error:
+    the picture is made, but it is likely not the one meant."""

@@ -7,6 +7,7 @@ import contextlib
 import numbers
 import os
 import time
+import warnings
 
 import numpy as np
 
@@ -15,14 +16,14 @@ from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
 from ._scheme import STORE_BYTES_PER_SAMPLE, ImageUnits, RankFrame, Scene, assemble, tiles_of_ranks
 from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
-from .errors import FieldError, InvalidMeshError, InvalidParameterError
+from .errors import FieldError, InvalidMeshError, InvalidParameterError, TransferFunctionWarning
 from .parallel import as_comm, partition
 from .curvilinear import CurvilinearGrid
 from .mesh import UnstructuredMesh
 from .points import PointCloud, nearest_distances
 from .rectilinear import RectilinearGrid
 from .result import RenderResult
-from .transfer import TransferFunction, default_unit_distance
+from .transfer import TransferFunction, default_unit_distance, misses_the_data
 
 SAMPLERS = ("auto", "raster", "direct", "kernel")
 DATA_KINDS = (UnstructuredMesh, RectilinearGrid, CurvilinearGrid, PointCloud)
@@ -121,7 +122,11 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         Default: ``Camera.fit(data.bounds, aspect=width / height)`` (the whole data
         in view, as ParaView's Reset Camera), near/far hugging the data.
     transfer_function : TransferFunction, optional
-        Default: viridis over the colour field's range and a linear opacity ramp.
+        Default: viridis over the colour field's range and a linear opacity ramp. One
+        that misses the data (its range or opacity points outside the field's range, or
+        an opacity of 0 or 1 over all of it) gets a
+        :class:`~hybridvr.errors.TransferFunctionWarning` (see
+        :func:`hybridvr.transfer.misses_the_data`); the picture is made all the same.
     width, height : int
         Image size in pixels (1..32768).
     samples : int
@@ -372,6 +377,9 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     camera = camera if camera is not None else Camera.fit(bounds, aspect=width / height)
     frame = camera.frame(bounds, width, height, samples, force=True)  # samples checked by render
     tables = tf.tables(ranges[0], ranges[-1])
+    if comm.is_root():  # the ranges are global: one warning per job, not per rank
+        for message in misses_the_data(tf, ranges[0], ranges[-1], field=color_spec, opacity_field=opacity_spec):
+            warnings.warn(message, TransferFunctionWarning, stacklevel=4)  # at the caller of render()
     unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
     reference = np.asarray(lows, dtype=np.float64)
     world_basis = np.ascontiguousarray(np.stack([frame.position - reference, frame.right, frame.up, frame.forward]))

@@ -12,6 +12,55 @@ import numpy as np
 from .errors import OutputError
 
 
+#: Image file extensions RenderResult.save writes -> the Pillow format; ``.npy`` is the
+#: float32 rgba array itself.
+IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF", ".tiff": "TIFF"}
+OUTPUT_EXTENSIONS = (*IMAGE_FORMATS, ".npy")
+#: JPEG quality (Pillow's default, 75, blurs thin features of volume renders).
+JPEG_QUALITY = 95
+
+
+def output_format(path, *, transparent=False):
+    """The format :meth:`RenderResult.save` writes to `path`, from its extension (any
+    case): ``"PNG"``, ``"JPEG"``, ``"TIFF"`` or ``"NPY"``. Call it before rendering to
+    fail early.
+
+    Raises
+    ------
+    OutputError
+        For an extension not in :data:`OUTPUT_EXTENSIONS` (or none), naming those that
+        are, and for ``transparent=True`` with JPEG, which has no alpha channel.
+
+    Examples
+    --------
+    >>> output_format("frames/f_0001.PNG"), output_format("a.tiff", transparent=True)
+    ('PNG', 'TIFF')
+    >>> output_format("picture.bmp")
+    Traceback (most recent call last):
+    ...
+    hybridvr.errors.OutputError: picture.bmp: unknown output extension .bmp; hybridvr writes .png, .jpg, .jpeg, .tif, .tiff, .npy
+    """
+    suffix = Path(path).suffix
+    fmt = "NPY" if suffix.lower() == ".npy" else IMAGE_FORMATS.get(suffix.lower())
+    if fmt is None:
+        shown = f"unknown output extension {suffix}" if suffix else "no file extension"
+        raise OutputError(f"{path}: {shown}; hybridvr writes {', '.join(OUTPUT_EXTENSIONS)}")
+    if transparent and fmt == "JPEG":
+        raise OutputError(f"{path}: JPEG has no alpha channel for a transparent background; use .png or .tif")
+    return fmt
+
+
+def encode_image(array, fmt):
+    """The bytes of the (H, W, 3) RGB or (H, W, 4) RGBA uint8 `array` as an image file
+    of Pillow format `fmt` (``"PNG"``, ``"JPEG"`` or ``"TIFF"``)."""
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    options = {"quality": JPEG_QUALITY} if fmt == "JPEG" else {}
+    Image.fromarray(np.ascontiguousarray(array)).save(buffer, format=fmt, **options)
+    return buffer.getvalue()
+
+
 def check_output_path(path, *, overwrite=True):
     """Fail early (before a long render) when `path` cannot be written.
 
@@ -105,24 +154,30 @@ class RenderResult:
         return np.round(np.clip(self.rgba, 0.0, 1.0) * 255.0).astype(np.uint8)
 
     def png_bytes(self, *, transparent=False):
-        from PIL import Image
-
-        buffer = io.BytesIO()
-        array = self.rgba8() if transparent else self.image()
-        Image.fromarray(array, mode="RGBA" if transparent else "RGB").save(buffer, format="PNG")
-        return buffer.getvalue()
+        return encode_image(self.rgba8() if transparent else self.image(), "PNG")
 
     def save(self, path, *, transparent=False, overwrite=True):
-        """Write a PNG (RGB, or RGBA with ``transparent=True``) or, for a ``.npy`` path,
-        the float32 rgba array; atomically (temporary file + rename). With
-        ``overwrite=False`` an existing file is an OutputError and stays as it was."""
+        """Write the picture in the format of the extension (:func:`output_format`):
+        ``.png``, ``.tif``/``.tiff`` (RGB, or RGBA with ``transparent=True``),
+        ``.jpg``/``.jpeg`` (RGB, quality 95), or ``.npy`` (the float32 rgba array);
+        atomically (temporary file + rename). With ``overwrite=False`` an existing file
+        is an OutputError and stays as it was.
+
+        Raises
+        ------
+        OutputError
+            For an extension not listed above (or none), before anything is written;
+            for a folder that does not exist or is not writable.
+        """
         path = Path(path)
-        if path.suffix.lower() == ".npy":
+        fmt = output_format(path, transparent=transparent)
+        if fmt == "NPY":
             buffer = io.BytesIO()
             np.save(buffer, self.rgba)
-            write_atomically(path, buffer.getvalue(), overwrite=overwrite)
+            data = buffer.getvalue()
         else:
-            write_atomically(path, self.png_bytes(transparent=transparent), overwrite=overwrite)
+            data = encode_image(self.rgba8() if transparent else self.image(), fmt)
+        write_atomically(path, data, overwrite=overwrite)
         return path
 
     def _repr_png_(self):

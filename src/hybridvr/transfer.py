@@ -22,7 +22,7 @@ import numpy as np
 
 from hybridvr.errors import InvalidParameterError, InvalidTransferFunctionError, ReadError
 
-__all__ = ["TransferFunction", "TransferTables", "default_unit_distance"]
+__all__ = ["TransferFunction", "TransferTables", "default_unit_distance", "misses_the_data"]
 
 _PRESETS = {
     "default": {"colormap": "viridis"},
@@ -644,3 +644,60 @@ class TransferFunction:
         parts = [f"colormap={cm!r}" if isinstance(cm, str) else f"colormap=<{len(cm)} colours>"]
         parts += [f"{k}={short(k, v)}" for k, v in d.items() if v is not None]
         return f"TransferFunction({', '.join(parts)})"
+
+
+def _span(lo, hi):
+    return f"{lo:.6g} .. {hi:.6g}"
+
+
+def misses_the_data(tf, color_range, opacity_range=None, *, field="the field", opacity_field=None):
+    """Why `tf` is likely to miss the data, as one message per problem (empty: it does not).
+
+    The problems: the colour range (the function's own ``range``, or its colour points)
+    lies wholly outside the field's range `color_range`; the opacity points lie wholly
+    on one side of the opacity field's range; the opacity is 0 over all of that range
+    (an empty picture) or 1 over all of it (only the outer surface shows).
+    :func:`hybridvr.render` warns with these (:class:`~hybridvr.errors.TransferFunctionWarning`).
+
+    Parameters
+    ----------
+    tf : TransferFunction
+    color_range : (float, float)
+        The colour field's (min, max) over the whole data set.
+    opacity_range : (float, float), optional
+        The opacity field's (min, max); default `color_range`.
+    field, opacity_field : str
+        Names of the fields, for the messages (`opacity_field` defaults to `field`).
+
+    Examples
+    --------
+    >>> tf = TransferFunction(range=(100, 200), opacity=[(0.0, 0.0), (0.5, 0.0)])
+    >>> for message in misses_the_data(tf, (0.0, 1.0), field="T"):
+    ...     print(message)
+    the colour range 100 .. 200 misses field 'T' (range 0 .. 1): every sample gets the colour of its low end
+    the opacity is 0 over all of field 'T' (range 0 .. 1): nothing will show
+    """
+    opacity_range = color_range if opacity_range is None else opacity_range
+    opacity_field = field if opacity_field is None else opacity_field
+    lo, hi = map(float, color_range)
+    olo, ohi = map(float, opacity_range)
+    messages = []
+    if tf._colors is not None or tf._range is not None:
+        xs = tf._color_points(color_range)[0]
+        a, b = float(xs[0]), float(xs[-1])
+        if b < lo or a > hi:
+            end = "high" if b < lo else "low"
+            messages.append(f"the colour range {_span(a, b)} misses field {field!r} (range {_span(lo, hi)}): "
+                            f"every sample gets the colour of its {end} end")
+    where = f"field {opacity_field!r} (range {_span(olo, ohi)})"
+    xs, _ = tf._opacity_points(opacity_range)
+    inside = xs[(xs > olo) & (xs < ohi)]
+    alpha = tf.opacity(np.concatenate([[olo], inside, [ohi]]), opacity_range)
+    if tf._opacity is not None and (xs[-1] < olo or xs[0] > ohi):
+        messages.append(f"the opacity points {_span(xs[0], xs[-1])} miss {where}: the opacity is "
+                        f"{alpha[0]:.6g} everywhere")
+    elif alpha.max() == 0.0:
+        messages.append(f"the opacity is 0 over all of {where}: nothing will show")
+    elif alpha.min() == 1.0:
+        messages.append(f"the opacity is 1 over all of {where}: only the outer surface of the data will show")
+    return messages
