@@ -183,6 +183,27 @@ def test_the_square_fit_cuts_a_tall_image_and_the_aspect_fit_does_not():
     assert Camera.fit(BOX, aspect=3.0).distance == Camera.fit(BOX).distance  # wide images: the vertical fit
 
 
+@pytest.mark.parametrize("name, forward, up", [
+    ("+x", (1, 0, 0), (0, 0, 1)), ("-x", (-1, 0, 0), (0, 0, 1)), ("+y", (0, 1, 0), (0, 0, 1)),
+    ("-y", (0, -1, 0), (0, 0, 1)), ("+z", (0, 0, 1), (0, 1, 0)), ("-Z", (0, 0, -1), (0, 1, 0)),
+])
+def test_fit_takes_axis_view_names_as_paraview_s_view_direction_buttons(name, forward, up):
+    camera = Camera.fit(BOX, direction=name)
+    np.testing.assert_allclose(camera.direction_of_projection, forward, atol=1e-15)
+    np.testing.assert_allclose(camera.view_up, up)
+    view = camera.frame(BOX, 32, 32, 8)
+    np.testing.assert_allclose(view.forward, forward, atol=1e-15)
+    # on screen, up is up: the view's up vector is the named one (rows grow downwards)
+    np.testing.assert_allclose(view.up, up, atol=1e-15)
+    assert Camera.fit(BOX, direction=forward).distance == camera.distance
+
+
+def test_fit_iso_is_the_default_diagonal_and_unknown_names_are_errors():
+    np.testing.assert_array_equal(Camera.fit(BOX, direction="iso").position, Camera.fit(BOX).position)
+    with pytest.raises(InvalidParameterError, match=r"^direction = 'up', expected three numbers or one of '\+x', "):
+        Camera.fit(BOX, direction="up")
+
+
 def test_fit_replaces_a_view_up_parallel_to_the_direction():
     camera = Camera.fit(UNIT_CUBE, direction=(0, 0, -2), view_up=(0, 0, 1))
     np.testing.assert_array_equal(camera.view_up, [0.0, 1.0, 0.0])

@@ -30,6 +30,11 @@ PARALLEL_TOLERANCE = 1e-12
 NEAR_FAR_RATIO = 1e-4
 # Flat data still needs a slab of non-zero thickness (dz > 0).
 FLAT_SLAB_PADDING = 1e-6
+#: Named view directions (the way the camera looks), as ParaView's "Set view direction to
+#: +X" buttons; "iso" is the default diagonal view. Camera.fit's view_up (+z) gives way to
+#: +y for the views along z, as in ParaView.
+VIEW_DIRECTIONS = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0),
+                   "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0), "iso": (-1.0, -1.0, -1.0)}
 _FIELDS = ("position", "focal_point", "view_up", "view_angle", "clipping_range",
            "parallel_projection", "parallel_scale")
 
@@ -241,8 +246,10 @@ class Camera:
         ----------
         bounds : array_like of 6 floats
             ``(xmin, xmax, ymin, ymax, zmin, zmax)``.
-        direction : array_like of 3 floats
-            View direction (the way the camera looks).
+        direction : array_like of 3 floats, or str
+            View direction (the way the camera looks), or its name in
+            :data:`VIEW_DIRECTIONS`: ``"+x"``, ``"-x"``, ``"+y"``, ``"-y"``, ``"+z"``,
+            ``"-z"`` (looking along that axis) or ``"iso"`` (the default diagonal).
         view_up : array_like of 3 floats
             Replaced by +y (or +z) if parallel to `direction`.
         view_angle : float
@@ -268,8 +275,19 @@ class Camera:
         >>> half_width = math.atan(0.5 * math.tan(math.radians(15)))
         >>> math.isclose(tall.distance, (3 ** 0.5 / 2) / math.sin(half_width))
         True
+
+        Looking down the z axis (ParaView's "-Z" button), +y up:
+
+        >>> top = Camera.fit((0, 1, 0, 1, 0, 1), direction="-z")
+        >>> print(top.direction_of_projection, top.view_up)
+        [ 0.  0. -1.] [0. 1. 0.]
         """
         box = _bounds(bounds)
+        if isinstance(direction, str):
+            if direction.lower() not in VIEW_DIRECTIONS:
+                raise InvalidParameterError(f"direction = {direction!r}, expected three numbers or one of "
+                                            f"{', '.join(map(repr, VIEW_DIRECTIONS))}")
+            direction = VIEW_DIRECTIONS[direction.lower()]
         direction = _vector(direction, "direction", InvalidParameterError, nonzero=True)
         view_angle = _view_angle(view_angle)
         aspect = _number(aspect, "aspect", InvalidParameterError, low=0.0, rule="aspect > 0")

@@ -138,6 +138,57 @@ def missing_field(name, known, where="the data"):
     return FieldError(f"field {name!r} not found{hint}; {where} has {listed}")
 
 
+#: Percentiles :func:`field_summary` reports (with the minimum and maximum).
+SUMMARY_PERCENTILES = (1, 50, 99)
+#: Bar heights of :func:`histogram_bars`, empty to full.
+_BARS = " ▁▂▃▄▅▆▇█"
+
+
+def field_summary(values, bins=24):
+    """What a user needs to choose opacity points: the finite values' minimum, 1st,
+    50th and 99th percentiles (numpy's linear interpolation) and maximum, their count,
+    the count of NaN/inf values, and a histogram of `bins` equal bins over [min, max].
+
+    Returns
+    -------
+    dict
+        ``min``, ``p1``, ``p50``, ``p99``, ``max`` (None without a finite value),
+        ``finite``, ``nonfinite``, ``counts`` (bins,) and ``edges`` (bins + 1,).
+
+    Examples
+    --------
+    >>> summary = field_summary([0.0, 1.0, 2.0, 3.0, float("nan")], bins=3)
+    >>> summary["p50"], summary["nonfinite"], summary["counts"].tolist()
+    (1.5, 1, [1, 1, 2])
+    """
+    values = np.asarray(values, dtype=np.float64).ravel()
+    finite = values[np.isfinite(values)]
+    summary = {"finite": int(finite.size), "nonfinite": int(values.size - finite.size)}
+    if not finite.size:
+        return {**summary, "min": None, **{f"p{q}": None for q in SUMMARY_PERCENTILES}, "max": None,
+                "counts": np.zeros(bins, dtype=np.int64), "edges": None}
+    lo, hi = float(finite.min()), float(finite.max())
+    percentiles = np.percentile(finite, SUMMARY_PERCENTILES)
+    counts, edges = np.histogram(finite, bins=bins, range=(lo, hi) if hi > lo else (lo - 0.5, lo + 0.5))
+    return {**summary, "min": lo, **{f"p{q}": float(v) for q, v in zip(SUMMARY_PERCENTILES, percentiles)}, "max": hi,
+            "counts": counts, "edges": edges}
+
+
+def histogram_bars(counts):
+    """A histogram as one line of bar characters, heights on a log scale (so that a
+    tail of a few values still shows next to a peak of millions); a space is an empty bin.
+
+    Examples
+    --------
+    >>> histogram_bars([0, 1, 10, 100, 1000])
+    ' ▁▃▆█'
+    """
+    counts = np.asarray(counts, dtype=np.float64)
+    top = np.log1p(counts.max()) if counts.size and counts.max() > 0 else 1.0
+    heights = np.where(counts > 0, np.maximum(1, np.ceil(np.log1p(counts) / top * (len(_BARS) - 1))), 0)
+    return "".join(_BARS[int(h)] for h in heights)
+
+
 def select_field(point_data, cell_data, spec, item_ndim=1):
     """Find field `spec` ("name", "name:magnitude", "name:x", "name:1") among the data.
 
