@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import numbers
 import time
+import warnings
 
 import numpy as np
 
@@ -19,14 +20,14 @@ from ._memory import parse_bytes, stage1_budget
 from ._scheme import RankFrame, Scene, assemble, exchange, nearest_stage3
 from ._stats import collect_stats
 from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
-from .errors import FieldError, InvalidMeshError, InvalidParameterError
+from .errors import FieldError, InvalidMeshError, InvalidParameterError, TransferFunctionWarning
 from .parallel import as_comm
 from .curvilinear import CurvilinearGrid
 from .mesh import UnstructuredMesh
 from .points import PointCloud, nearest_distances
 from .rectilinear import RectilinearGrid
 from .result import RenderResult
-from .transfer import TransferFunction, default_unit_distance
+from .transfer import TransferFunction, default_unit_distance, misses_the_data
 
 SAMPLERS = ("auto", "raster", "direct", "kernel")
 DATA_KINDS = (UnstructuredMesh, RectilinearGrid, CurvilinearGrid, PointCloud)
@@ -122,9 +123,14 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         Colour field: ``"name"``, or ``"name:magnitude"`` / ``"name:x"`` of a vector
         field. Default: the first point field, else the first cell field.
     camera : Camera, optional
-        Default: ``Camera.fit(data.bounds)``, near/far hugging the data.
+        Default: ``Camera.fit(data.bounds, aspect=width / height)`` (the whole data
+        in view, as ParaView's Reset Camera), near/far hugging the data.
     transfer_function : TransferFunction, optional
-        Default: viridis over the colour field's range and a linear opacity ramp.
+        Default: viridis over the colour field's range and a linear opacity ramp. One
+        that misses the data (its range or opacity points outside the field's range, or
+        an opacity of 0 or 1 over all of it) gets a
+        :class:`~hybridvr.errors.TransferFunctionWarning` (see
+        :func:`hybridvr.transfer.misses_the_data`); the picture is made all the same.
     width, height : int
         Image size in pixels (1..32768).
     samples : int
@@ -229,8 +235,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         background, background_image, background_depth, width, height)
 
     comm = as_comm(comm)
-    guard = comm.failures_end_the_job() if hasattr(comm, "failures_end_the_job") else contextlib.nullcontext()
-    with guard:
+    with comm.failures_end_the_job():
         return _render(data, comm, sampler=sampler, field=field, camera=camera, tf=tf, width=width, height=height, samples=samples,
                        opacity_field=opacity_field, background=background, background_image=background_image,
                        background_depth=background_depth, large_element_samples=large_element_samples,
@@ -357,9 +362,12 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     bounds = tuple(float(v) for pair in zip(lows, highs) for v in pair)
     counts = comm.allgather([piece.num_cells for piece in pieces])
     first_ids = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    camera = camera if camera is not None else Camera.fit(bounds)
+    camera = camera if camera is not None else Camera.fit(bounds, aspect=width / height)
     frame = camera.frame(bounds, width, height, samples, force=True)  # samples checked by render
     tables = tf.tables(ranges[0], ranges[-1])
+    if comm.is_root():  # the ranges are global: one warning per job, not per rank
+        for message in misses_the_data(tf, ranges[0], ranges[-1], field=color_spec, opacity_field=opacity_spec):
+            warnings.warn(message, TransferFunctionWarning, stacklevel=4)  # at the caller of render()
     unit_distance = tf.unit_distance if tf.unit_distance is not None else default_unit_distance(bounds)
     reference = np.asarray(lows, dtype=np.float64)
     world_basis = np.ascontiguousarray(np.stack([frame.position - reference, frame.right, frame.up, frame.forward]))
