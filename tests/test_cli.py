@@ -2,6 +2,7 @@
 and one-line errors (the options of issue 5 are in test_cli_options.py)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -197,14 +198,7 @@ def test_simulate_prints_the_rank_table_and_writes_the_serial_image(tmp_path, ca
     assert main(["simulate", "--ranks", "0", *common, "-o", str(simulated)]) == 2
 
 
-def test_render_under_mpiexec(tmp_path, mesh_file):
-    import os
-    import shutil
-
-    pytest.importorskip("mpi4py")
-    mpiexec = shutil.which("mpiexec") or os.path.join(os.path.dirname(sys.executable), "mpiexec")
-    if not os.path.exists(mpiexec):
-        pytest.skip("no mpiexec")
+def test_render_under_mpiexec(mpiexec, tmp_path, mesh_file):
     serial, parallel = tmp_path / "serial.npy", tmp_path / "parallel.npy"
     common = ["--size", "32x24", "--samples", "24"]
     assert main(["render", str(mesh_file), *common, "-o", str(serial)]) == 0
@@ -216,16 +210,9 @@ def test_render_under_mpiexec(tmp_path, mesh_file):
     assert np.load(serial).tobytes() == np.load(parallel).tobytes()
 
 
-def test_render_under_mpiexec_reads_per_rank_with_global_ranges_and_bounds(tmp_path):
+def test_render_under_mpiexec_reads_per_rank_with_global_ranges_and_bounds(mpiexec, tmp_path):
     # Each rank memory-maps only its block of the volume; the opacity percentages and the
     # fitted camera must still come from the whole data set (reduced over the ranks).
-    import os
-    import shutil
-
-    pytest.importorskip("mpi4py")
-    mpiexec = shutil.which("mpiexec") or os.path.join(os.path.dirname(sys.executable), "mpiexec")
-    if not os.path.exists(mpiexec):
-        pytest.skip("no mpiexec")
     x, y, z = np.meshgrid(np.linspace(0, 1, 9), np.linspace(0, 2, 10), np.linspace(0, 1, 11), indexing="ij")
     volume = tmp_path / "rho.npy"
     np.save(volume, (1.0 + x + y * z).astype(np.float32))

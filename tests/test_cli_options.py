@@ -8,6 +8,8 @@ import io
 import json
 import sys
 
+import h5py
+import meshio
 import numpy as np
 import pytest
 from PIL import Image
@@ -51,7 +53,6 @@ def grid_file(tmp_path):
 @pytest.fixture
 def vtu_file(tmp_path):
     """A mixed .vtu (meshio): 2 hexahedra split from a box and 5 tets of another."""
-    meshio = pytest.importorskip("meshio")
     cube = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], float)
     points = np.concatenate([cube, cube + [1, 0, 0], cube + [2, 0, 0]])
     hexes = np.array([list(range(8)), list(range(8, 16))])
@@ -147,7 +148,6 @@ def test_frame_of_a_lammps_dump(tmp_path, capsys):
 
 
 def test_dataset_and_columns_options(tmp_path, capsys):
-    h5py = pytest.importorskip("h5py")
     path = tmp_path / "run.h5"
     with h5py.File(path, "w") as f:
         f["/fluid/rho"] = np.random.default_rng(0).random((5, 6, 7))

@@ -14,6 +14,8 @@ import itertools
 import os
 import re
 
+import h5py
+import meshio
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
@@ -26,8 +28,6 @@ from hybridvr.mesh import CELL_BLOCKS
 from hybridvr.parallel import SimulatedComm
 from hybridvr.npz import save_npz
 
-meshio = pytest.importorskip("meshio")
-h5py = pytest.importorskip("h5py")
 
 # The thread method: a timeout ends the whole run with every thread's stack. The signal
 # method raises inside the test, which Hypothesis takes for a failing example and shrinks.

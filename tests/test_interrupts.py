@@ -2,7 +2,6 @@
 a flag that a C-level handler sets while the core runs without the GIL)."""
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -34,16 +33,11 @@ def test_signal_ends_the_render_promptly(tmp_path, sig, code):
     assert not out.exists() and not list(tmp_path.iterdir())
 
 
-MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
-
-
-@pytest.mark.skipif(not Path(MPIEXEC).exists(), reason="no mpiexec")
-def test_ctrl_c_ends_an_mpi_render_on_every_rank(tmp_path):
+def test_ctrl_c_ends_an_mpi_render_on_every_rank(mpiexec, tmp_path):
     # Ctrl-C in a terminal reaches mpiexec, which passes SIGINT on to every rank; each
     # rank's core stops within ~0.1 s and the job ends with no output file.
-    pytest.importorskip("mpi4py")
     out = tmp_path / "never.png"
-    process = subprocess.Popen([MPIEXEC, "-n", "2", sys.executable, str(SCRIPT), str(out)], stdout=subprocess.PIPE,
+    process = subprocess.Popen([mpiexec, "-n", "2", sys.executable, str(SCRIPT), str(out)], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True, start_new_session=True,
                                env={**os.environ, "OMP_NUM_THREADS": "1"})
     try:

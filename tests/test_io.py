@@ -7,6 +7,9 @@ import gzip
 import os
 import sys
 
+import h5py
+import meshio
+import netCDF4  # noqa: F401 (the test extra; meshio's Exodus writer needs it)
 import numpy as np
 import pytest
 
@@ -18,7 +21,6 @@ from hybridvr.npz import save_npz
 from hybridvr.points import PointCloud
 from hybridvr.rectilinear import RectilinearGrid
 
-meshio = pytest.importorskip("meshio")
 
 TINY = dict(width=16, height=16, samples=16)
 WEDGE_TO_MESHIO = [0, 2, 1, 3, 5, 4]  # VTK wedge -> meshio (Gmsh) wedge order; its own inverse
@@ -102,8 +104,6 @@ def assert_same_image(got, want, field=None):
 @pytest.mark.parametrize("name, kw", [("mesh.vtu", {}), ("mesh.vtk", {}), ("mesh_ascii.vtk", {"binary": False}),
                                       ("mesh.xdmf", {"data_format": "XML"})])
 def test_mesh_round_trip(tmp_path, name, kw):
-    if name.endswith(".xdmf"):
-        pytest.importorskip("h5py")  # meshio's XDMF reader and writer import it
     path = tmp_path / name
     meshio.write(path, to_meshio(*mixed_mesh()), **kw)
     mesh = hio.load(path)
@@ -127,13 +127,11 @@ def test_vtu_stores_vtk_wedge_order(tmp_path):
 
 
 def test_xdmf_hdf5(tmp_path):
-    pytest.importorskip("h5py")
     meshio.write(tmp_path / "m.xdmf", to_meshio(*mixed_mesh()))
     assert_same_mesh(hio.load(tmp_path / "m.xdmf"), expected_mesh())
 
 
 def test_xdmf_time_series(tmp_path, monkeypatch):
-    pytest.importorskip("h5py")
     monkeypatch.chdir(tmp_path)  # meshio's TimeSeriesWriter puts HDF5 data in the working directory
     points, cells, point_data, _ = mixed_mesh()
     blocks = to_meshio(points, cells, {}, {}).cells
@@ -167,7 +165,6 @@ def test_gmsh_skips_boundary_blocks(tmp_path):
 
 
 def test_exodus_round_trip(tmp_path):
-    pytest.importorskip("netCDF4")
     points, cells, point_data, _ = mixed_mesh()
     path = tmp_path / "m.exo"
     meshio.write(path, to_meshio(points, cells, {"f": point_data["f"]}, {}), file_format="exodus")
@@ -504,7 +501,6 @@ def test_csv(tmp_path):
 # HDF5 and .npz
 # --------------------------------------------------------------------------------------
 def test_hdf5_grid_and_cloud(tmp_path):
-    h5py = pytest.importorskip("h5py")
     path = tmp_path / "sim.h5"
     positions, q = cloud_data()
     with h5py.File(path, "w") as f:
@@ -534,7 +530,6 @@ def test_hdf5_grid_and_cloud(tmp_path):
 
 
 def test_hdf5_without_convention(tmp_path):
-    h5py = pytest.importorskip("h5py")
     path = tmp_path / "odd.h5"
     with h5py.File(path, "w") as f:
         f["table"] = np.zeros((4, 5))

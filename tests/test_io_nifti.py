@@ -6,6 +6,7 @@ damaged or mislabelled files are ReadErrors naming the file."""
 import gzip
 import sys
 
+import nibabel as nib
 import numpy as np
 import pytest
 
@@ -15,7 +16,6 @@ from hybridvr.curvilinear import CurvilinearGrid
 from hybridvr.errors import FieldError, MissingDependencyError, ReadError
 from hybridvr.rectilinear import RectilinearGrid
 
-nib = pytest.importorskip("nibabel")
 
 RENDER = dict(width=64, height=64, samples=64)
 

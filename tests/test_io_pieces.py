@@ -3,11 +3,13 @@ make the whole, and the picture is the serial one (SimulatedComm and real MPI)."
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import h5py
+import meshio
+import nibabel as nib
 import numpy as np
 import pytest
 
@@ -23,7 +25,6 @@ KW = dict(width=40, height=32, samples=40)
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("pieces")
-    meshio = pytest.importorskip("meshio")
     d = demo_tets(n=6)
     vtu = folder / "tets.vtu"
     meshio.write(vtu, meshio.Mesh(d["points"], [("tetra", d["tetra"])], point_data=d["point_data"]))
@@ -67,23 +68,18 @@ def test_mapped_pieces_are_views_of_the_file(files):
     assert first.dims[0] + second.dims[0] == 9 + 1  # one shared node layer
 
 
-pytest.importorskip("mpi4py")
-MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
-
-
-def render_file_under_mpiexec(path, out, ranks=3):
+def render_file_under_mpiexec(mpiexec, path, out, ranks=3):
     """Runs tests/scripts/render_file.py on `path` under mpiexec; the image goes to `out`."""
     script = Path(__file__).parent / "scripts" / "render_file.py"
-    run = subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, str(script), str(path), str(out)],
+    run = subprocess.run([mpiexec, "-n", str(ranks), sys.executable, str(script), str(path), str(out)],
                          capture_output=True, text=True, timeout=120, env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert run.returncode == 0, run.stderr
 
 
-@pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
 @pytest.mark.parametrize("kind", ["vtu", "npy"])
-def test_per_rank_reads_under_mpiexec(files, kind, tmp_path):
+def test_per_rank_reads_under_mpiexec(mpiexec, files, kind, tmp_path):
     out = tmp_path / "image.npy"
-    render_file_under_mpiexec(files[kind], out)
+    render_file_under_mpiexec(mpiexec, files[kind], out)
     whole = hybridvr.load(files[kind])
     assert np.load(out).tobytes() == hybridvr.render(whole, **KW).rgba.tobytes()
     ranks = json.loads(Path(str(out) + ".json").read_text())
@@ -109,7 +105,6 @@ def _note_bytes(notes):
 
 @pytest.fixture(scope="module")
 def block_files(tmp_path_factory):
-    h5py = pytest.importorskip("h5py")
     folder = tmp_path_factory.mktemp("blocks")
     # 61 x 25 x 25 nodes: split(3) cuts x-slabs, each one contiguous run of a C-order dataset
     x, y, z = np.meshgrid(np.linspace(-1, 1, 61), np.linspace(-1, 1, 25), np.linspace(-1, 1, 25), indexing="ij")
@@ -150,7 +145,6 @@ def _spy_on_reads(monkeypatch, h5py):
 
 
 def test_hdf5_grid_ranks_read_only_their_hyperslab(block_files, monkeypatch):
-    h5py = pytest.importorskip("h5py")
     reads = _spy_on_reads(monkeypatch, h5py)
     pieces = load_pieces(block_files["grid"], SimulatedComm(3))
     monkeypatch.undo()
@@ -171,7 +165,6 @@ def test_hdf5_grid_ranks_read_only_their_hyperslab(block_files, monkeypatch):
 
 
 def test_hdf5_cloud_ranks_read_only_their_rows(block_files, monkeypatch):
-    h5py = pytest.importorskip("h5py")
     reads = _spy_on_reads(monkeypatch, h5py)
     pieces = load_pieces(block_files["cloud"], SimulatedComm(3))
     monkeypatch.undo()
@@ -197,7 +190,6 @@ def test_hdf5_cloud_rows_are_split_s_not_floor_of_n_r_over_p(block_files):
 
 
 def test_nifti_ranks_read_only_their_block(tmp_path):
-    nib = pytest.importorskip("nibabel")
     x, y, z = np.meshgrid(np.linspace(-1, 1, 30), np.linspace(-1, 1, 26), np.linspace(-1, 1, 34), indexing="ij")
     stored = np.round(1000 * np.exp(-3.0 * ((x - 0.2) ** 2 + y ** 2 + 2 * z ** 2))).astype(np.int16)
     affine = np.diag([-0.8, 0.8, 1.2, 1.0])
@@ -221,11 +213,10 @@ def test_nifti_ranks_read_only_their_block(tmp_path):
         assert np.array_equal(hybridvr.render(pieces, comm=SimulatedComm(3), **KW).rgba, serial.rgba), name
 
 
-@pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
 @pytest.mark.parametrize("kind", ["grid", "cloud"])
-def test_hdf5_per_rank_reads_under_mpiexec(block_files, kind, tmp_path):
+def test_hdf5_per_rank_reads_under_mpiexec(mpiexec, block_files, kind, tmp_path):
     out = tmp_path / "image.npy"
-    render_file_under_mpiexec(block_files[kind], out)
+    render_file_under_mpiexec(mpiexec, block_files[kind], out)
     whole = hybridvr.load(block_files[kind])
     serial = hybridvr.render(whole, **KW).rgba
     if kind == "grid":

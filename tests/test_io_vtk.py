@@ -14,30 +14,30 @@ import subprocess
 import sys
 from pathlib import Path
 
+import meshio
 import numpy as np
 import pytest
+import pyvista as pv
 
-vtk = pytest.importorskip("vtk")
-
-import hybridvr  # noqa: E402
-from hybridvr import io as hio  # noqa: E402
-from hybridvr.curvilinear import CurvilinearGrid  # noqa: E402
-from hybridvr.errors import FieldError, InvalidParameterError, MissingDependencyError, ReadError  # noqa: E402
-from hybridvr.io import vtkfiles, vtkobjects  # noqa: E402
-from hybridvr.io.pieces import load_pieces  # noqa: E402
-from hybridvr.parallel import SimulatedComm  # noqa: E402
-from hybridvr.points import PointCloud  # noqa: E402
-from hybridvr.rectilinear import RectilinearGrid  # noqa: E402
-from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy  # noqa: E402
-from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase  # noqa: E402
-from vtkmodules.vtkCommonCore import vtkPoints  # noqa: E402
-from vtkmodules.vtkCommonDataModel import (vtkCellArray, vtkImageData, vtkMultiBlockDataSet, vtkPolyData,  # noqa: E402
+import hybridvr
+from hybridvr import io as hio
+from hybridvr.curvilinear import CurvilinearGrid
+from hybridvr.errors import FieldError, InvalidParameterError, MissingDependencyError, ReadError
+from hybridvr.io import vtkfiles, vtkobjects
+from hybridvr.io.pieces import load_pieces
+from hybridvr.parallel import SimulatedComm
+from hybridvr.points import PointCloud
+from hybridvr.rectilinear import RectilinearGrid
+from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
+from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
+from vtkmodules.vtkCommonCore import vtkPoints
+from vtkmodules.vtkCommonDataModel import (vtkCellArray, vtkImageData, vtkMultiBlockDataSet, vtkPolyData,
                                            vtkRectilinearGrid, vtkStructuredGrid, vtkUnstructuredGrid)
-from vtkmodules.vtkCommonExecutionModel import vtkAlgorithm, vtkStreamingDemandDrivenPipeline  # noqa: E402
-from vtkmodules.vtkFiltersParallel import vtkExtractUnstructuredGridPiece  # noqa: E402
-from vtkmodules.vtkIOParallelXML import (vtkXMLPImageDataWriter, vtkXMLPRectilinearGridWriter,  # noqa: E402
+from vtkmodules.vtkCommonExecutionModel import vtkAlgorithm, vtkStreamingDemandDrivenPipeline
+from vtkmodules.vtkFiltersParallel import vtkExtractUnstructuredGridPiece
+from vtkmodules.vtkIOParallelXML import (vtkXMLPImageDataWriter, vtkXMLPRectilinearGridWriter,
                                          vtkXMLPStructuredGridWriter, vtkXMLPUnstructuredGridWriter)
-from vtkmodules.vtkIOXML import (vtkXMLImageDataWriter, vtkXMLMultiBlockDataWriter, vtkXMLPolyDataWriter,  # noqa: E402
+from vtkmodules.vtkIOXML import (vtkXMLImageDataWriter, vtkXMLMultiBlockDataWriter, vtkXMLPolyDataWriter,
                                  vtkXMLRectilinearGridWriter, vtkXMLStructuredGridWriter,
                                  vtkXMLUnstructuredGridWriter)
 
@@ -487,7 +487,6 @@ def test_pvd_time_series(tmp_path):
 
 
 def test_pvd_parts_are_merged(tmp_path):
-    meshio = pytest.importorskip("meshio")
     grid, want_grid = rectilinear_data()
     write(grid, tmp_path / "a.vtr")
     points = np.array([[5.0, 0, 0], [6, 0, 0], [5, 1, 0], [5, 0, 1]])
@@ -597,16 +596,11 @@ def test_a_bad_piece_is_an_error_on_every_rank(tmp_path):
         load_pieces(path, SimulatedComm(3))
 
 
-pytest.importorskip("mpi4py")
-MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
-
-
-@pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
-def test_per_rank_reads_under_mpiexec(tmp_path):
+def test_per_rank_reads_under_mpiexec(mpiexec, tmp_path):
     path, _ = _multi_file(tmp_path, "pvtu")
     out = tmp_path / "image.npy"
     script = Path(__file__).parent / "scripts" / "render_file.py"
-    process = subprocess.Popen([MPIEXEC, "-n", "3", sys.executable, str(script), str(path), str(out)],
+    process = subprocess.Popen([mpiexec, "-n", "3", sys.executable, str(script), str(path), str(out)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                                env={**os.environ, "OMP_NUM_THREADS": "1"})
     try:
@@ -647,7 +641,6 @@ def test_unstructured_and_multiblock_objects_render_as_their_files(tmp_path):
 
 
 def test_pyvista_objects(tmp_path):
-    pv = pytest.importorskip("pyvista")
     for make, ext in ((image_data, "vti"), (structured_data, "vts"), (unstructured_data, "pvtu")):
         data, _ = make()
         path = write_pieces(data, tmp_path / f"d.{ext}", 1) if ext == "pvtu" else write(data, tmp_path / f"d.{ext}")
@@ -662,7 +655,6 @@ def test_pyvista_objects(tmp_path):
 
 
 def test_meshio_mesh_straight_into_render():
-    meshio = pytest.importorskip("meshio")
     points = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
     mesh = meshio.Mesh(points, [("tetra", [[0, 1, 2, 3]])], point_data={"f": [0.0, 1.0, 2.0, 3.0]})
     assert np.array_equal(image(mesh), image(hio.from_meshio(mesh)))

@@ -6,6 +6,8 @@ import json
 import os
 import sys
 
+import imageio.v2 as imageio
+import imageio_ffmpeg  # noqa: F401 (the test extra; imageio's mp4 writer needs it)
 import numpy as np
 import pytest
 from PIL import Image
@@ -300,8 +302,6 @@ def _frames(folder, sizes, mode="RGB"):
 
 
 def test_write_mp4(tmp_path):
-    imageio = pytest.importorskip("imageio.v2")
-    pytest.importorskip("imageio_ffmpeg")
     paths = _frames(tmp_path / "f", [(23, 17)] * 5)  # odd: padded to 24 x 18 for H.264
     out = movie.write_mp4(paths, tmp_path / "m.mp4", fps=10)
     assert out == tmp_path / "m.mp4" and out.stat().st_size > 0
@@ -382,8 +382,6 @@ def test_cli_path_file_and_demo_data(tmp_path, capsys):
 
 
 def test_cli_mp4(grid_file, tmp_path, capsys):
-    imageio = pytest.importorskip("imageio.v2")
-    pytest.importorskip("imageio_ffmpeg")
     out = tmp_path / "m.mp4"
     assert main(["movie", str(grid_file), "--orbit", "360", "--frames", "3", *SMALL, "--output-dir",
                  str(tmp_path / "f"), "--mp4", str(out), "--fps", "12"]) == 0

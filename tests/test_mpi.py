@@ -1,9 +1,9 @@
 """The hybrid scheme under real MPI (mpiexec -n K, oversubscribed), compared with the
-serial image; and a failing rank ending the job. Skipped without mpi4py / mpiexec."""
+serial image; and a failing rank ending the job. Each test skips without the `mpi` extra
+(the `mpiexec` fixture, tests/conftest.py)."""
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -15,14 +15,11 @@ import pytest
 import hybridvr
 from hybridvr.demo import demo_tets
 
-pytest.importorskip("mpi4py")
-MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
-pytestmark = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
 SCRIPT = Path(__file__).parent / "scripts" / "render_piece.py"
 
 
-def mpirun(ranks, *args, timeout=120, env=None):
-    process = subprocess.Popen([MPIEXEC, "-n", str(ranks), sys.executable, str(SCRIPT), *map(str, args)],
+def mpirun(mpiexec, ranks, *args, timeout=120, env=None):
+    process = subprocess.Popen([mpiexec, "-n", str(ranks), sys.executable, str(SCRIPT), *map(str, args)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
                                env={**os.environ, "OMP_NUM_THREADS": "1", **(env or {})})
     try:
@@ -44,9 +41,9 @@ def serial_image(small_elements, camera_kind="outside"):
 
 @pytest.mark.parametrize("ranks, small_elements, camera", [(1, "drop", "outside"), (2, "drop", "outside"),
                                                            (3, "nearest", "outside"), (4, "drop", "inside")])
-def test_mpi_image_equals_serial(tmp_path, ranks, small_elements, camera):
+def test_mpi_image_equals_serial(mpiexec, tmp_path, ranks, small_elements, camera):
     out = tmp_path / "image.npy"
-    code, _, err = mpirun(ranks, out, small_elements, -1, camera)
+    code, _, err = mpirun(mpiexec, ranks, out, small_elements, -1, camera)
     assert code == 0, err
     assert np.load(out).tobytes() == serial_image(small_elements, camera).tobytes()
     stats = json.loads(Path(str(out) + ".json").read_text())
@@ -54,22 +51,22 @@ def test_mpi_image_equals_serial(tmp_path, ranks, small_elements, camera):
     assert (stats["samples_sent"] + stats["elements_sent"] > 0) == (ranks > 1)
 
 
-def test_exchange_in_many_small_rounds_gives_the_same_image(tmp_path):
+def test_exchange_in_many_small_rounds_gives_the_same_image(mpiexec, tmp_path):
     # A tiny round size makes every message travel in many pieces, as one over 2 GiB would.
     out = tmp_path / "image.npy"
-    code, _, err = mpirun(3, out, "drop", -1, "inside", env={"HYBRIDVR_MPI_ROUND_BYTES": "1024"})
+    code, _, err = mpirun(mpiexec, 3, out, "drop", -1, "inside", env={"HYBRIDVR_MPI_ROUND_BYTES": "1024"})
     assert code == 0, err
     assert np.load(out).tobytes() == serial_image("drop", "inside").tobytes()
     stats = json.loads(Path(str(out) + ".json").read_text())
     assert stats["bytes_sent"] > 3 * 1024  # more than one round
 
 
-def test_a_failing_rank_ends_the_job_with_its_message(tmp_path):
-    code, _, err = mpirun(3, tmp_path / "x.npy", "drop", 1, timeout=60)
+def test_a_failing_rank_ends_the_job_with_its_message(mpiexec, tmp_path):
+    code, _, err = mpirun(mpiexec, 3, tmp_path / "x.npy", "drop", 1, timeout=60)
     assert code != 0
     assert "hybridvr: rank 1 of 3: FieldError: field 'nope' not found" in err
 
 
-def test_an_exception_outside_render_ends_the_job(tmp_path):
-    code, _, err = mpirun(3, tmp_path / "x.npy", "drop", -2, timeout=60)
+def test_an_exception_outside_render_ends_the_job(mpiexec, tmp_path):
+    code, _, err = mpirun(mpiexec, 3, tmp_path / "x.npy", "drop", -2, timeout=60)
     assert code != 0 and "rank 1 fails outside render" in err

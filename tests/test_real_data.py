@@ -3,13 +3,13 @@
 import os
 import pathlib
 
+import meshio
 import numpy as np
 import pytest
 
 import hybridvr
 
 DATA = pathlib.Path(os.environ.get("HYBRIDVR_DATA", pathlib.Path(__file__).resolve().parents[2] / "shared" / "data"))
-meshio = pytest.importorskip("meshio")
 pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data is not here")
 
 
