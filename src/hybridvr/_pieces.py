@@ -1,6 +1,7 @@
 """How one rank's piece is sampled: one class per sampler, with the same steps.
 
-Every sampler turns its piece into work items (elements for rasterization, bricks of
+Every sampler reads its piece's fields through ``_sampled_fields.sampled_fields`` (infinite
+values replaced by finite stand-ins; ``values_inf`` counts them), turns its piece into work items (elements for rasterization, bricks of
 cells for the direct path, kernel points for the kernel sampler) and offers:
 
 - ``stage1(store, stats, threshold)``: samples the items whose footprint holds at most
@@ -25,6 +26,7 @@ import numpy as np
 
 from . import _core
 from ._kernel import element_kernel_points
+from ._sampled_fields import sampled_fields
 from .points import PointCloud
 
 
@@ -49,7 +51,7 @@ class MeshPiece:
 
     def __init__(self, piece, scene, first_global_id):
         self.piece, self.scene, self.first_global_id = piece, scene, first_global_id
-        self.fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
+        self.fields, self.values_inf = sampled_fields(piece, scene)
         self.camera_points = scene.frame.world_to_camera(piece.points)
         self.mesh = _mesh_arrays(self.camera_points, piece.points, piece.connectivity, piece.offsets,
                                  piece.cell_types, self.fields)
@@ -139,7 +141,7 @@ class GridPiece:
         self.axes = [np.ascontiguousarray(a - r) for a, r in zip(piece.axes, reference)]
         # The grid's far faces belong to the blocks that reach them (half-open elsewhere).
         self.closed = [bool(a[-1] == h) for a, h in zip(piece.axes, hi)]
-        self.fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
+        self.fields, self.values_inf = sampled_fields(piece, scene)
         self.grid = _core.GridArrays(*self.axes, [v for v, _ in self.fields], [p for _, p in self.fields], self.closed)
         self.cells = [len(a) - 1 for a in self.axes]
 
@@ -206,7 +208,7 @@ class KernelPiece:
     def __init__(self, piece, scene, first_global_id):
         self.scene = scene
         k = scene.kernel
-        fields = [(f.values, f.per_node) for f in (piece.field(spec) for spec in scene.field_specs)]
+        fields, self.values_inf = sampled_fields(piece, scene)
         if isinstance(piece, PointCloud):
             world = piece.positions
             radius = piece.radius if piece.radius is not None else k["point_radius"]

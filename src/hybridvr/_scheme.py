@@ -32,6 +32,7 @@ class Scene:
     reference: np.ndarray  # world point the direct path's coordinates are relative to
     world_basis: np.ndarray  # (4, 3) eye - reference, right, up, forward
     kernel: dict = None  # kernel sampler settings (None for the other samplers)
+    infinity_stand_ins: tuple = ()  # per field spec, the finite (low, high) sampled for -inf and +inf
 
     @property
     def opacity_channel(self):
@@ -103,7 +104,7 @@ class RankFrame:
         self.rank, self.scene = rank, scene
         self.sampler = scene.piece_sampler(piece, scene, first_global_id)
         self.store = scene.store()
-        self.stats = Counter()
+        self.stats = Counter(values_inf=self.sampler.values_inf)
 
     # --- stage 1 ---------------------------------------------------------------------
     def stage1(self, store_budget=None):

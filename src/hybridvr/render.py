@@ -13,6 +13,7 @@ import numpy as np
 from . import _core, _validate
 from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
+from ._sampled_fields import infinity_stand_ins
 from ._scheme import STORE_BYTES_PER_SAMPLE, ImageUnits, RankFrame, Scene, assemble, tiles_of_ranks
 from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError
@@ -382,7 +383,7 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
             kernel["point_radius"] = _default_point_radius(comm, pieces, first_ids)
     scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
                   field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, kernel=kernel,
-                  **options)
+                  infinity_stand_ins=tuple(infinity_stand_ins(lo, hi) for lo, hi in ranges), **options)
     return scene, first_ids, camera
 
 
@@ -548,7 +549,7 @@ def _image_partition(comm, ranks, units):
 SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
           "samples_stage1", "samples_stage3", "samples_nearest", "samples_overlapping", "samples_sent",
           "samples_received", "elements_sent", "elements_received", "bytes_sent", "bytes_received",
-          "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates")
+          "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates", "values_inf")
 
 
 def _collect_stats(comm, ranks, seconds, passes):
