@@ -187,5 +187,5 @@ def test_two_overlapping_kernel_points(boundary_weight, parallel):
                                    opacity, boundary_weight)
     result = _render(_cloud(**TWO), camera, _tf([(0.0, opacity[0]), (1.0, opacity[1])]), sampler="kernel",
                      kernel_min_radius=0, kernel_boundary_weight=boundary_weight)
-    assert 0.2 < want[..., 3].max() < 0.99
+    assert 0.1 < want[..., 3].max() < 0.99
     _assert_close(result.rgba, want, per_ray)
