@@ -14,6 +14,7 @@ import pytest
 
 import hybridvr
 from hybridvr.demo import demo_tets
+from test_stats import assert_stats_consistent
 
 SCRIPT = Path(__file__).parent / "scripts" / "render_piece.py"
 
@@ -47,7 +48,7 @@ def test_mpi_image_equals_serial(mpiexec, tmp_path, ranks, small_elements, camer
     assert code == 0, err
     assert np.load(out).tobytes() == serial_image(small_elements, camera).tobytes()
     stats = json.loads(Path(str(out) + ".json").read_text())
-    assert len(stats["ranks"]) == ranks
+    assert_stats_consistent(stats, ranks)  # the top level sums the ranks' dicts, as under SimulatedComm
     assert (stats["samples_sent"] + stats["elements_sent"] > 0) == (ranks > 1)
 
 

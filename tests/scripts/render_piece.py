@@ -30,7 +30,7 @@ result = hybridvr.render(piece, field, camera=camera, width=48, height=40, sampl
 if comm.rank == 0:
     np.save(out, result.rgba)
     with open(out + ".json", "w") as f:
-        json.dump({k: result.stats[k] for k in ("samples_sent", "elements_sent", "bytes_sent", "ranks")}, f)
+        json.dump(result.stats, f)
 else:
     assert result is None
 comm.barrier()
