@@ -6,14 +6,10 @@ import pytest
 from scipy.interpolate import RegularGridInterpolator
 
 import hybridvr
+from _design_oracle import composite_tolerance
 from hybridvr import _core
 from hybridvr.errors import InvalidMeshError, InvalidParameterError
 from hybridvr.parallel import SimulatedComm
-
-
-def psnr(a, b):
-    mse = np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2)
-    return np.inf if mse == 0 else 10 * np.log10(255.0 ** 2 / mse)
 
 
 def smooth(points):
@@ -123,7 +119,9 @@ def test_direct_image_matches_raster_of_the_same_grid_as_hexahedra(cell):
     direct = hybridvr.render(grid, "f", camera=camera, width=96, height=80, samples=120)
     raster = hybridvr.render(grid.to_unstructured(), "f", camera=camera, width=96, height=80, samples=120)
     assert direct.stats["elements_deferred"] + direct.stats["elements_sampled"] > 0
-    assert psnr(direct.image(), raster.image()) >= 40
+    # The same sample positions and, on axis-aligned hexahedra, the same trilinear values:
+    # equal to float32 rounding (measured: identical), not just a similar picture.
+    assert np.abs(direct.rgba - raster.rgba).max() <= composite_tolerance(120)
 
 
 @pytest.mark.parametrize("ranks", [2, 3, 7])

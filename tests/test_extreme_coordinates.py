@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import hybridvr
+from _design_oracle import composite_tolerance
 from hybridvr.demo import demo_grid, demo_points, demo_tets
 from hybridvr.parallel import SimulatedComm
 
@@ -14,11 +15,6 @@ from hybridvr.parallel import SimulatedComm
 TRANSFORMS = [(1e-12, 0.0), (1e12, 0.0), (1.0, 1e6), (1e3, 1e12), (1e-9, 1e-6), (1.0, -1e9)]
 
 KW = dict(width=48, height=40, samples=64)
-
-
-def psnr(a, b):
-    mse = np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2)
-    return np.inf if mse == 0 else 10.0 * np.log10(255.0**2 / mse)
 
 
 def _tets(scale, offset):
@@ -50,11 +46,17 @@ def references():
 @pytest.mark.parametrize("scale,offset", TRANSFORMS)
 def test_extreme_coordinates_render_the_same_picture(references, kind, scale, offset):
     data = KINDS[kind](scale, offset)
-    image = hybridvr.render(data, **KW).image()
-    reference = references[kind]
-    assert reference.rgba[..., 3].max() > 0.3, "the reference picture is nearly empty"
-    # Offsets of 1e6-1e12 leave ~1e-10 to 1e-4 of a cell in the input coordinates' rounding.
-    assert psnr(image, reference.image()) >= 40, f"{kind} at scale {scale}, offset {offset}"
+    rgba = hybridvr.render(data, **KW).rgba
+    reference = references[kind].rgba
+    assert reference[..., 3].max() > 0.3, "the reference picture is nearly empty"
+    # The same scene in other units: every value agrees to float32 compositing rounding,
+    # except where the input coordinates' own rounding (offsets of 1e6-1e12 leave ~1e-10
+    # to 1e-4 of a cell) moves a sample across a cell face: at most 1 in 1000 values,
+    # and by at most one faint sample's share (measured: 0 to 1 values, up to 7e-5).
+    error = np.abs(rgba - reference)
+    where = f"{kind} at scale {scale}, offset {offset}"
+    assert np.mean(error > composite_tolerance(KW["samples"])) <= 1e-3, where
+    assert error.max() <= 1e-3, where
 
 
 @pytest.mark.parametrize("kind", KINDS)

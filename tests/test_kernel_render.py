@@ -35,7 +35,10 @@ def test_kernel_image_of_a_fine_mesh_matches_the_raster_image(fine_tets):
     kernel = hybridvr.render(fine_tets, "density", sampler="kernel", **kw)
     raster = hybridvr.render(fine_tets, "density", sampler="raster", **kw)
     assert kernel.stats["kernel_updates"] > 0 and raster.stats["kernel_updates"] == 0
-    assert psnr(kernel.image(), raster.image()) >= 30
+    # Different samplers, so a PSNR: measured 36.8 dB. The kernel's opacity per unit
+    # length off by 30 % gives 33.5 dB, twice it 29.5 dB; 35 dB catches both. (A halved
+    # boundary fade costs only 0.3 dB here: tests/test_closed_form.py catches that.)
+    assert psnr(kernel.image(), raster.image()) >= 35
 
 
 @pytest.mark.parametrize("ranks", [2, 5])

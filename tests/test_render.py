@@ -182,7 +182,10 @@ def test_samples_and_twice_the_samples_agree(kind, samples):
     a = hybridvr.render(mesh, transfer_function=tf, width=W, height=H, samples=samples)
     b = hybridvr.render(mesh, transfer_function=tf, width=W, height=H, samples=2 * samples)
     assert a.rgba[..., 3].max() > 0.5
-    assert psnr(a.image(), b.image()) >= 40.0
+    # Different sample grids, so a PSNR: measured 62-65 dB. Opacity per unit length 30 %
+    # off between the two (a segment-length correction that does not scale with dz)
+    # gives 42 dB, so 55 dB catches it.
+    assert psnr(a.image(), b.image()) >= 55.0
 
 
 # --- background depth ------------------------------------------------------------------------
