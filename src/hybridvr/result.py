@@ -74,7 +74,7 @@ class RenderResult:
     rgba : (H, W, 4) float32 ndarray
         Colour (not premultiplied) and accumulated opacity, before the background.
     stats : dict
-        Work counters (DESIGN "Stats").
+        Work counters (DESIGN "Stats"; `samples_nan` and `values_inf`: docs/architecture.md).
     background : (3,) float64 ndarray
     background_image : (H, W, 3) ndarray or None
     frame : ViewFrame

@@ -7,9 +7,10 @@ scikit-build-core, ...), runs the tests once on the unchanged copy (they must pa
 plants each bug of MUTATIONS below in the copy, one at a time, and runs the tests again.
 A mutant is *caught* when the tests fail. The real tree is never modified.
 
-    python tests/scripts/mutation_check.py                 # every mutant, table on stdout
-    python tests/scripts/mutation_check.py --only fov      # the mutants whose name contains "fov"
+    python tests/scripts/mutation_check.py                    # every mutant, table on stdout
+    python tests/scripts/mutation_check.py --only field-of-view  # the mutants whose name contains that
     python tests/scripts/mutation_check.py --json out.json --keep /tmp/mutants
+    python tests/scripts/mutation_check.py --only field-of-view --tests tests/test_sample_grid.py
 
 A pattern that is not found exactly once in its file is an error (the table is stale),
 never "caught". The exit status is 0 only when every mutant is caught.
@@ -32,10 +33,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: The tests run against every mutant (about a minute on the unchanged tree): the
-#: closed-form and sample-grid checks plus the camera, transfer-function and render tests.
-TESTS = ("tests/test_closed_form.py", "tests/test_sample_grid.py", "tests/test_infinite_values.py", "tests/test_camera.py",
-         "tests/test_transfer.py", "tests/test_render.py", "tests/test_kernel_render.py", "tests/test_direct.py")
+#: The tests run against every mutant (about two minutes on the unchanged tree): the
+#: closed-form, sample-grid, infinite-value and stats checks, then the camera,
+#: transfer-function and render tests.
+TESTS = ("tests/test_closed_form.py", "tests/test_sample_grid.py", "tests/test_infinite_values.py", "tests/test_stats.py",
+         "tests/test_camera.py", "tests/test_transfer.py", "tests/test_render.py", "tests/test_kernel_render.py",
+         "tests/test_direct.py")
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,12 @@ MUTATIONS = (
              "otab = _interp(np.linspace(*odom, n), ox, oa)", "otab = _interp(np.linspace(*odom, n)[np.r_[1:n, n - 1]], ox, oa)"),
     Mutation("slice-depth-half-slice-offset-core", "src/core/frame.h",
              "double slice_z(int s) const { return near + (s + 0.5) * dz; }", "double slice_z(int s) const { return near + (s + 1.0) * dz; }"),
+    Mutation("rasterizer-slice-depth-half-slice-offset", "src/core/column.h",
+             "c.z_first = f.near + 0.5 * f.dz;", "c.z_first = f.near + 1.0 * f.dz;"),
+    Mutation("samples-nan-not-counted", "src/core/composite.cpp",
+             "++stats.samples_nan;", "(void)0;"),
+    Mutation("imbalance-over-median", "src/hybridvr/render.py",
+             "float(work.max() / work.mean())", "float(work.max() / np.median(work))"),
     Mutation("infinite-values-not-replaced", "src/hybridvr/_sampled_fields.py",
              "    if np.isfinite(lo) and np.isfinite(hi):\n", "    if True:\n"),
 )
@@ -93,10 +102,10 @@ def copy_tree(root, destination):
         shutil.copy2(root / name, target)
 
 
-def make_environment(folder, tree):
+def make_environment(folder, tree, build):
     """A virtual environment in `folder` whose site-packages borrows this Python's
     packages (a .pth line: their own .pth files, such as the real tree's editable
-    finder, are not run), with the copy `tree` installed editable."""
+    finder, are not run), with the copy `tree` installed editable, built in `build`."""
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(folder)], check=True)
     python = folder / "bin" / "python"
     site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
@@ -105,7 +114,7 @@ def make_environment(folder, tree):
     Path(site, "zz_borrowed_packages.pth").write_text("".join(p + "\n" for p in sorted(borrowed)))
     env = environment(folder)
     subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--ignore-installed",
-                    "-e", str(tree), "-Ceditable.rebuild=true", f"-Cbuild-dir={tree / 'build'}"],
+                    "-e", str(tree), "-Ceditable.rebuild=true", f"-Cbuild-dir={build}"],
                    check=True, env=env, cwd=tree)
     where = subprocess.run([str(python), "-c", "import hybridvr; print(hybridvr.__file__)"], check=True,
                            capture_output=True, text=True, env=env, cwd=folder).stdout.strip().splitlines()[-1]
@@ -152,6 +161,7 @@ def main(argv=None):
     parser.add_argument("--only", help="run only the mutants whose name contains this")
     parser.add_argument("--json", type=Path, help="also write the results here")
     parser.add_argument("--keep", type=Path, help="work in this folder (kept) instead of a temporary one")
+    parser.add_argument("--tests", nargs="+", default=TESTS, help="the test files or ids to run (default: TESTS)")
     args = parser.parse_args(argv)
     mutations = [m for m in MUTATIONS if not args.only or args.only in m.name]
     for m in mutations:  # a stale table is an error before anything is built
@@ -165,10 +175,10 @@ def main(argv=None):
         shutil.rmtree(tree)
     copy_tree(ROOT, tree)
     start = time.monotonic()
-    python = make_environment(work / "venv", tree)
+    python = make_environment(work / "venv", tree, work / "build")  # (a kept build is reused)
     env = environment(work / "venv")
     print(f"copy of {ROOT} in {tree}, installed in {work / 'venv'} ({time.monotonic() - start:.0f} s)", flush=True)
-    code, seconds, failed = run_tests(python, tree, env, TESTS)
+    code, seconds, failed = run_tests(python, tree, env, args.tests)
     if code != 0:
         raise SystemExit(f"mutation_check: the tests fail on the unchanged copy ({failed}); nothing to compare")
     print(f"unchanged copy: the tests pass ({seconds:.0f} s)", flush=True)
@@ -177,7 +187,7 @@ def main(argv=None):
     for m in mutations:
         original = apply(m, tree)
         try:
-            code, seconds, failed = run_tests(python, tree, env, TESTS)
+            code, seconds, failed = run_tests(python, tree, env, args.tests)
         finally:
             (tree / m.file).write_text(original)
         verdict = {0: "MISSED", 1: "caught"}.get(code, f"error (pytest exit {code})")
