@@ -9,7 +9,7 @@ import numpy as np
 SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
           "samples_stage1", "samples_stage3", "samples_nearest", "samples_overlapping", "samples_sent",
           "samples_received", "elements_sent", "elements_received", "bytes_sent", "bytes_received",
-          "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates")
+          "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates", "values_inf")
 #: The stages of a frame, as ``stats["seconds"]`` names them.
 STAGES = ("scene", "stage1", "partition", "exchange", "stage3", "composite", "collect")
 

@@ -15,6 +15,7 @@ import numpy as np
 from . import _core, _validate
 from ._kernel import WEIGHTS
 from ._pieces import GridPiece, KernelPiece, MeshPiece
+from ._sampled_fields import infinity_stand_ins
 from ._image_partition import image_partition
 from ._memory import parse_bytes, stage1_budget
 from ._scheme import RankFrame, Scene, assemble, exchange, nearest_stage3
@@ -378,7 +379,7 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
             kernel["point_radius"] = _default_point_radius(comm, pieces, first_ids)
     scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
                   field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, kernel=kernel,
-                  **options)
+                  infinity_stand_ins=tuple(infinity_stand_ins(lo, hi) for lo, hi in ranges), **options)
     return scene, first_ids, camera
 
 
