@@ -173,7 +173,7 @@ def test_exodus_round_trip(tmp_path):
     meshio.write(path, to_meshio(points, cells, {"f": point_data["f"]}, {}), file_format="exodus")
     got = hio.load(path)
     assert_same_mesh(got, expected_mesh(), fields=("f",), cell_fields=())
-    with pytest.raises(ReadError, match=r"m\.exo: frame=1: reading time steps of Exodus files"):
+    with pytest.raises(ReadError, match=r"m\.exo: frame 1 out of range; the file has 1 frame \(0\.\.0\)"):
         hio.load(path, frame=1)
 
 

@@ -8,7 +8,7 @@ extension                              reader                      returns
                                                                    CurvilinearGrid)
 ``.msh`` [.gz]                         :func:`read_meshio`         UnstructuredMesh
 ``.xdmf``, ``.xmf``                    :func:`read_meshio`         UnstructuredMesh
-``.e``, ``.exo``, ``.ex2``             :func:`read_meshio`         UnstructuredMesh
+``.e``, ``.exo``, ``.ex2``, ``.exii``  :func:`read_exodus`         UnstructuredMesh
 ``.vti``, ``.vtr``, ``.vts``           :func:`read_vtk`            RectilinearGrid, CurvilinearGrid
 ``.vtp``                               :func:`read_vtk`            PointCloud
 ``.pvti``, ``.pvtr``, ``.pvts``        :func:`read_vtk`            RectilinearGrid, CurvilinearGrid
@@ -38,6 +38,7 @@ from pathlib import Path
 from ..errors import InvalidMeshError, InvalidParameterError, ReadError
 from . import _common
 from .arrays import read_npy, read_raw
+from .exodus import read_exodus
 from .hdf5 import read_hdf5
 from .lammps import read_lammps
 from .meshes import from_meshio, read_meshio
@@ -46,8 +47,8 @@ from .text import read_csv, read_xyz
 from .vtkfiles import VTK_FORMATS, read_vtk
 from .vtkobjects import from_vtk
 
-__all__ = ["FORMATS", "Format", "format_of", "from_meshio", "from_vtk", "load", "read_csv", "read_hdf5", "read_lammps",
-           "read_meshio", "read_nifti", "read_npy", "read_raw", "read_vtk", "read_xyz"]
+__all__ = ["FORMATS", "Format", "format_of", "from_meshio", "from_vtk", "load", "read_csv", "read_exodus", "read_hdf5",
+           "read_lammps", "read_meshio", "read_nifti", "read_npy", "read_raw", "read_vtk", "read_xyz"]
 
 
 @dataclass(frozen=True)
@@ -84,7 +85,7 @@ FORMATS = {f.name: f for f in (
     Format("vtk", (".vtk",), "UnstructuredMesh, RectilinearGrid or CurvilinearGrid", gzip=True, extra="io"),
     Format("gmsh", (".msh",), "UnstructuredMesh", gzip=True, extra="io"),
     Format("xdmf", (".xdmf", ".xmf"), "UnstructuredMesh", options=("frame",), extra="io"),
-    Format("exodus", (".e", ".exo", ".ex2"), "UnstructuredMesh", extra="exodus"),
+    Format("exodus", (".e", ".exo", ".ex2", ".exii"), "UnstructuredMesh", options=("frame",), extra="exodus"),
     Format("vti", (".vti",), "RectilinearGrid (rotated: CurvilinearGrid)", extra="vtk"),
     Format("vtr", (".vtr",), "RectilinearGrid", extra="vtk"),
     Format("vts", (".vts",), "CurvilinearGrid", extra="vtk"),
@@ -180,8 +181,9 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
         fields (``"name:x"`` asks for ``name``); a missing one is a FieldError
         listing the file's fields. Default: every field, named as in the file.
     frame : int, optional
-        The frame of a LAMMPS dump, multi-frame XYZ, XDMF time series, 4-D NIfTI image or
-        .pvd collection (default 0; negative counts from the end). Other files have one frame (0).
+        The frame of a LAMMPS dump, multi-frame XYZ, XDMF time series, Exodus II file (its
+        time step), 4-D NIfTI image or .pvd collection (default 0; negative counts from the
+        end). Other files have one frame (0).
     dims : (nx, ny, nz) or (nx, ny, nz, k) ints
         ``.raw``: nodes along x, y, z (and k components); required. ``.npy``: checked.
     dtype : numpy dtype or str
@@ -202,7 +204,8 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
     comm : hybridvr.parallel.Comm or mpi4py communicator, optional
         Read only this rank's piece (collective: every rank calls it), as
         :func:`hybridvr.io.pieces.load_pieces` does: array volumes memory-map their
-        block, HDF5 and NIfTI ranks read their own block (or rows), multi-piece VTK
+        block, HDF5 and NIfTI ranks read their own block (or rows), Exodus II ranks their
+        own element rows and the nodes they use, multi-piece VTK
         files (.pvtu, .pvti, .vtm, .pvd ...) their own piece files, other files are
         read by rank 0 and scattered. Returns the piece, or
         the list of pieces for a :class:`~hybridvr.parallel.SimulatedComm`.
@@ -262,7 +265,9 @@ def load(path, *, field=None, frame=None, dims=None, dtype=None, order=None, spa
                                     f"({path.name}); they take {takes}")
     if not path.is_file():
         raise ReadError(f"{path}: no such file")
-    if fmt.name in ("vtu", "vtk", "gmsh", "xdmf", "exodus"):
+    if fmt.name == "exodus":
+        return read_exodus(path, field=field, frame=frame)
+    if fmt.name in ("vtu", "vtk", "gmsh", "xdmf"):
         return read_meshio(path, fmt.name, field=field, frame=frame)
     if fmt.name in VTK_FORMATS:
         return read_vtk(path, fmt.name, field=field, frame=frame)

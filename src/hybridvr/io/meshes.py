@@ -1,5 +1,6 @@
-"""Meshes through meshio: VTK (``.vtu``, legacy ``.vtk``), Gmsh (``.msh``), XDMF
-(``.xdmf``, ``.xmf``) and Exodus II (``.e``, ``.exo``, ``.ex2``).
+"""Meshes through meshio: VTK (``.vtu``, legacy ``.vtk``), Gmsh (``.msh``) and XDMF
+(``.xdmf``, ``.xmf``). (Exodus II files have their own reader, :mod:`hybridvr.io.exodus`;
+:func:`from_meshio` still converts a ``meshio.Mesh`` read from one.)
 
 :func:`from_meshio` turns a ``meshio.Mesh`` into an :class:`~hybridvr.UnstructuredMesh`,
 keeping the file's cell order and field names:
@@ -74,8 +75,6 @@ MESHIO_FORMATS = {
     "vtk": ("vtk", (b"# vtk DataFile Version",), "a legacy VTK file ('# vtk DataFile Version ...')"),
     "gmsh": ("gmsh", (b"$MeshFormat", b"$Comments"), "a Gmsh mesh ($MeshFormat ...)"),
     "xdmf": ("xdmf", (b"<?xml", b"<Xdmf"), "an XDMF file (<Xdmf ...>)"),
-    "exodus": ("exodus", (b"CDF\x01", b"CDF\x02", b"CDF\x05", b"\x89HDF\r\n\x1a\n"),
-               "an Exodus II file (netCDF)"),
 }
 
 _GHOST = "vtkGhostType"
@@ -420,11 +419,7 @@ def _read_with_meshio(meshio, path, plain, fmt, frame, notes):
     module = getattr(meshio, MESHIO_FORMATS[fmt][0])
     if fmt == "xdmf" and b'CollectionType="Temporal"' in _common.head(plain, 1 << 16):
         return _xdmf_series(meshio, plain, frame, notes)
-    if fmt == "exodus" and frame not in (None, 0):
-        raise ReadError(f"{path}: frame={frame}: reading time steps of Exodus files other than the first is not "
-                        "supported yet")
-    if fmt != "exodus":
-        _common.frame_index(path, frame, 1)
+    _common.frame_index(path, frame, 1)
     if fmt == "gmsh":
         return _read_gmsh(meshio, path, plain)
     return module.read(str(plain))
@@ -437,7 +432,7 @@ def read_meshio(path, fmt, *, field=None, frame=None):
     ----------
     path : path-like
         The file (``.vtu``, ``.vtk`` and ``.msh`` may be gzip-compressed, ``.gz``).
-    fmt : {'vtu', 'vtk', 'gmsh', 'xdmf', 'exodus'}
+    fmt : {'vtu', 'vtk', 'gmsh', 'xdmf'}
     field : str or list of str, optional
         Keep only these fields.
     frame : int, optional
@@ -453,7 +448,7 @@ def read_meshio(path, fmt, *, field=None, frame=None):
         Naming the file: content that does not match `fmt`, a damaged or cut-short
         file, no 3-D cells, an unsupported kind of 3-D cell.
     MissingDependencyError
-        If meshio (or, for Exodus, netCDF4; for XDMF, h5py) is missing.
+        If meshio (or, for XDMF, h5py) is missing.
 
     Examples
     --------
@@ -465,14 +460,12 @@ def read_meshio(path, fmt, *, field=None, frame=None):
     UnstructuredMesh(4 points, cells={'tetra': 1}, fields=['T'])
     """
     meshio = require("meshio", f"{fmt} files")
-    if fmt == "exodus":
-        require("netCDF4", "Exodus files")
     if fmt == "xdmf":
         require("h5py", "XDMF files")  # meshio's XDMF reader imports it for XML data too
     path = Path(path)
     if not path.is_file():
         raise ReadError(f"{path}: no such file")
-    if _common.is_gzip(path) and fmt in ("xdmf", "exodus"):
+    if _common.is_gzip(path) and fmt == "xdmf":
         raise ReadError(f"{path}: compressed {fmt} files are not supported (decompress it first)")
     head = _sniff(path, fmt)
     specs = _common.wanted_fields(field)

@@ -4,7 +4,9 @@
   of cells plus the shared node layer (``RectilinearGrid.split``), so only the pages of
   its own block are ever read from disk.
 - HDF5 and NIfTI files are read per rank too (:data:`BLOCK_READERS`): each rank reads the
-  hyperslab of its block (or, for an HDF5 point cloud, its rows) and nothing else.
+  hyperslab of its block (or, for an HDF5 point cloud, its rows) and nothing else; an
+  Exodus II rank reads its element rows (``UnstructuredMesh.split``'s cell range, across
+  element blocks) and the nodes they use.
 - Multi-piece VTK files (``.pvtu``, ``.pvti``, ``.pvtr``, ``.pvts``, ``.vtm``, ``.pvd``)
   give each rank a contiguous run of their piece files, which it alone opens
   (:func:`hybridvr.io.vtkfiles.read_rank_pieces`); these shares are not
@@ -32,7 +34,8 @@ MAPPED = ("npy", "raw")
 
 #: Formats each rank reads its own piece of: name -> "module:function" taking
 #: ``(path, size, ranks, **options)`` and returning the ranks' pieces (or None: read whole).
-BLOCK_READERS = {"hdf5": "hdf5:read_hdf5_pieces", "nifti": "nifti:read_nifti_pieces"}
+BLOCK_READERS = {"hdf5": "hdf5:read_hdf5_pieces", "nifti": "nifti:read_nifti_pieces",
+                 "exodus": "exodus:read_exodus_pieces"}
 
 
 class _Message(dict):
