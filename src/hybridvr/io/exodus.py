@@ -573,8 +573,9 @@ def read_exodus_pieces(path, size, ranks, *, field=None, frame=None):
     Returns
     -------
     list of UnstructuredMesh, or None
-        One per rank in `ranks`, with ``read_notes``: the reader's notes, then the
-        cells and nodes the rank read. None when there are more ranks than cells
+        One per rank in `ranks`, with ``read_notes``: the reader's notes, the bytes
+        the process read from files meanwhile (Linux: ``rchar`` of ``/proc/self/io``),
+        then the cells and nodes the rank read. None when there are more ranks than cells
         (the caller reads the file whole, and splitting it says what is wrong).
 
     Examples
@@ -587,22 +588,28 @@ def read_exodus_pieces(path, size, ranks, *, field=None, frame=None):
     >>> read_exodus_pieces(path, 2, [1])[0].read_notes[-1]
     'cells 1:3 of 3 (blocks 1), 5 of 6 nodes'
     """
+    from .hdf5 import bytes_read
+
     specs = _common.wanted_fields(field)
     pieces = []
-    with _opened(path) as handle:
-        layout = _layout(path, handle)
-        _require_cells(layout)
-        if size > layout.num_cells:
-            return None
-        bounds = np.linspace(0, layout.num_cells, size + 1).astype(np.int64)
-        for rank in ranks:
+    for rank in ranks:
+        with _opened(path) as handle:  # one opening per rank, as under MPI: nothing cached from another rank
+            layout = _layout(path, handle)
+            _require_cells(layout)
+            if size > layout.num_cells:
+                return None
+            bounds = np.linspace(0, layout.num_cells, size + 1).astype(np.int64)
             notes = list(layout.notes)
             start, stop = int(bounds[rank]), int(bounds[rank + 1])
+            before = bytes_read()
             piece = _read_piece(layout, handle, start, stop, specs, frame, notes)
-            blocks = [str(b.id) for b in layout.kept if b.first < stop and b.first + b.count > start]
-            notes.append(f"cells {start}:{stop} of {layout.num_cells} (blocks {', '.join(blocks)}), "
-                         f"{piece.num_points} of {layout.num_nodes} nodes")
-            pieces.append(_common.attach(piece, notes))
+            after = bytes_read()
+        blocks = [str(b.id) for b in layout.kept if b.first < stop and b.first + b.count > start]
+        if before is not None and after is not None:
+            notes.append(f"{after - before:,} bytes read from the file for it (of {layout.path.stat().st_size:,})")
+        notes.append(f"cells {start}:{stop} of {layout.num_cells} (blocks {', '.join(blocks)}), "
+                     f"{piece.num_points} of {layout.num_nodes} nodes")
+        pieces.append(_common.attach(piece, notes))
     return pieces
 
 
