@@ -190,6 +190,16 @@ def expected_row(frame):
     return points, cells, {k: v[frame] for k, v in node_vars.items()}, cell_values
 
 
+def assert_same_mesh(got, want, fields=True):
+    """The same points, cells and (with `fields`) fields, array for array."""
+    for name in ("points", "connectivity", "offsets", "cell_types"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    for store in ("point_data", "cell_data") if fields else ():
+        assert list(getattr(got, store)) == list(getattr(want, store))
+        for name, values in getattr(want, store).items():
+            np.testing.assert_array_equal(getattr(got, store)[name], values)
+
+
 def cell_node_coordinates(mesh):
     """(M, k, 3) per cell kind: the coordinates of each cell's nodes, in file order."""
     return [mesh.points[mesh.connectivity[a:b]] for a, b in zip(mesh.offsets[:-1], mesh.offsets[1:])]
@@ -261,13 +271,7 @@ def test_netcdf_flavours_and_array_layouts_read_the_same(tmp_path, row_file, fmt
     path = tmp_path / "row.e"
     write_exodus(path, points, blocks, node_vars=node_vars, elem_vars=elem_vars, fmt=fmt,
                  coord_layout=coord_layout, node_layout=node_layout, truth_table=truth_table)
-    got, want = hybridvr.load(path, frame=1), hybridvr.load(row_file, frame=1)
-    for name in ("points", "connectivity", "offsets", "cell_types"):
-        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
-    for store in ("point_data", "cell_data"):
-        assert list(getattr(got, store)) == list(getattr(want, store))
-        for name, values in getattr(want, store).items():
-            np.testing.assert_array_equal(getattr(got, store)[name], values)
+    assert_same_mesh(hybridvr.load(path, frame=1), hybridvr.load(row_file, frame=1))
 
 
 def test_higher_order_blocks_keep_their_corners(tmp_path):
@@ -339,6 +343,28 @@ def test_cut_short_files_are_read_errors_naming_the_file(tmp_path, fmt, keep):
         hybridvr.load(cut, frame=-1)
 
 
+@pytest.mark.parametrize("fmt", ["NETCDF3_64BIT_OFFSET", "NETCDF4"])
+def test_damaged_headers_are_read_errors_never_crashes(tmp_path, fmt):
+    points, blocks = cube_row()
+    node_vars, elem_vars = row_variables(points, blocks)
+    whole = tmp_path / "whole.exo"
+    write_exodus(whole, points, blocks, node_vars=node_vars, elem_vars=elem_vars, fmt=fmt)
+    data = whole.read_bytes()
+    rng = np.random.default_rng(11)
+    damaged, errors = tmp_path / "damaged.exo", 0
+    for _ in range(150):  # 3 random bytes of the first 3,000 (the header and the first arrays)
+        copy = bytearray(data)
+        for position in rng.integers(4, min(len(copy), 3000), size=3):
+            copy[position] = int(rng.integers(0, 256))
+        damaged.write_bytes(bytes(copy))
+        try:
+            hybridvr.load(damaged, frame=-1)  # damaged values can read fine: nothing to tell them by
+        except ReadError as exc:
+            assert str(exc).startswith(str(damaged))
+            errors += 1
+    assert errors > 0
+
+
 def test_other_content_is_a_read_error(tmp_path):
     path = tmp_path / "text.exo"
     path.write_text("title: not an exodus file\n")
@@ -389,13 +415,9 @@ def test_contents_list_blocks_variables_and_time_steps(row_file):
 def test_each_rank_reads_the_piece_split_gives(row_file, ranks):
     whole = hybridvr.load(row_file, frame=1)
     pieces = load_pieces(row_file, SimulatedComm(ranks), frame=1)
-    for got, want in zip(pieces, whole.split(ranks), strict=True):
-        for name in ("points", "connectivity", "offsets", "cell_types"):
-            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
-        for store in ("point_data", "cell_data"):
-            assert list(getattr(got, store)) == list(getattr(want, store))
-            for name, values in getattr(want, store).items():
-                np.testing.assert_array_equal(getattr(got, store)[name], values)
+    assert len(pieces) == ranks
+    for got, want in zip(pieces, whole.split(ranks)):
+        assert_same_mesh(got, want)
     bounds = np.linspace(0, 16, ranks + 1).astype(int)
     assert [p.read_notes[-1].split(" (")[0] for p in pieces] == [f"cells {a}:{b} of 16" for a, b in
                                                                  zip(bounds[:-1], bounds[1:])]
@@ -516,9 +538,8 @@ def test_a_file_written_by_meshio(tmp_path, row_file):
     cells = [(to_meshio[b["type"]], np.asarray(b["connect"]) - 1) for b in blocks if b["type"] in to_meshio]
     path = tmp_path / "meshio.exo"
     meshio.write(path, meshio.Mesh(points, cells, point_data={"T": points[:, 0] * 2}), file_format="exodus")
-    mesh, want = hybridvr.load(path), hybridvr.load(row_file)  # meshio's wedge order is Exodus's
-    for name in ("points", "connectivity", "offsets", "cell_types"):
-        np.testing.assert_array_equal(getattr(mesh, name), getattr(want, name))
+    mesh = hybridvr.load(path)
+    assert_same_mesh(mesh, hybridvr.load(row_file), fields=False)  # meshio's wedge order is Exodus's
     np.testing.assert_array_equal(mesh.point_data["T"], mesh.points[:, 0] * 2)
 
 

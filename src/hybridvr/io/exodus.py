@@ -151,9 +151,18 @@ def _classic_size(path):
 
         def count():
             n = read(count_format)
-            if not 0 <= n <= limit:  # a damaged header: no count of the file can exceed its size
-                raise ReadError(f"{path}: damaged netCDF header (a count of {n} in a file of {limit:,} bytes)")
+            if not 0 <= n <= limit:  # no count of the file can exceed its size
+                raise damaged(f"a count of {n} in a file of {limit:,} bytes")
             return n
+
+        def damaged(what):
+            return ReadError(f"{path}: damaged netCDF header ({what})")
+
+        def nc_type():
+            code = read(">i")
+            if code not in _NC_TYPE_SIZES:
+                raise damaged(f"external type {code}, expected 1..{max(_NC_TYPE_SIZES)}")
+            return _NC_TYPE_SIZES[code]
 
         def skip_padded(n):
             stream.seek((n + 3) // 4 * 4, 1)
@@ -165,7 +174,7 @@ def _classic_size(path):
             read(">i")  # tag: NC_ATTRIBUTE or ABSENT
             for _ in range(count()):
                 name()
-                size = _NC_TYPE_SIZES.get(read(">i"), 1)
+                size = nc_type()
                 skip_padded(count() * size)
 
         numrecs = read(count_format)  # 0xFFFFFFFF (-1 read signed): written while streaming
@@ -180,8 +189,10 @@ def _classic_size(path):
         for _ in range(count()):
             name()
             dims = [count() for _ in range(count())]
+            if any(d >= len(lengths) for d in dims):
+                raise damaged(f"a variable of dimension {max(dims)}, but there are {len(lengths)} dimensions")
             attributes()
-            size = _NC_TYPE_SIZES.get(read(">i"), 1)
+            size = nc_type()
             vsize = count() if version == 5 else read(">I")
             begin = read(begin_format)
             record = bool(dims) and lengths[dims[0]] == 0  # the unlimited dimension has length 0 in the header
