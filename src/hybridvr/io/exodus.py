@@ -444,12 +444,14 @@ def _cell_range(layout, handle, start, stop):
             continue
         k = len(block.order)
         rows = np.asarray(handle.variables[f"connect{block.number}"][lo:hi, :k], dtype=np.int64)
-        bad = (rows < 1) | (rows > layout.num_nodes)
-        if bad.any():
-            i, j = (int(v) for v in np.argwhere(bad)[0])
+        if rows.size and (rows.min() < 1 or rows.max() > layout.num_nodes):
+            i, j = (int(v) for v in np.argwhere((rows < 1) | (rows > layout.num_nodes))[0])
             raise ReadError(f"{layout.path}: connect{block.number} (element block {block.id}) row {lo + i}: node "
                             f"number {rows[i, j]}, but the file has nodes 1..{layout.num_nodes}")
-        parts.append((block, rows[:, list(block.order)] - 1, lo, hi))
+        if block.order != tuple(range(k)):
+            rows = rows[:, list(block.order)]
+        rows -= 1
+        parts.append((block, rows, lo, hi))
     return parts
 
 
@@ -499,7 +501,12 @@ def _read_piece(layout, handle, start, stop, specs, frame, notes):
                                                      also=dict.fromkeys(elem_vars))
     parts = _cell_range(layout, handle, start, stop)
     connectivity = np.concatenate([rows.ravel() for _, rows, _, _ in parts])
-    ids, local = np.unique(connectivity, return_inverse=True)
+    used = np.zeros(layout.num_nodes, dtype=bool)  # np.unique's ids and inverse, without its sort
+    used[connectivity] = True
+    if used.all():
+        ids, local = np.arange(layout.num_nodes), connectivity
+    else:
+        ids, local = np.flatnonzero(used), (np.cumsum(used) - 1)[connectivity]
     if "coord" in handle.variables:
         points = np.stack([_node_rows(handle.variables["coord"], ids, (a,)) for a in range(3)], axis=1)
     else:
@@ -511,7 +518,7 @@ def _read_piece(layout, handle, start, stop, specs, frame, notes):
     widths = np.concatenate([np.full(len(rows), rows.shape[1], np.int64) for _, rows, _, _ in parts])
     offsets = np.concatenate([[0], np.cumsum(widths)])
     return _common.content_errors(layout.path, UnstructuredMesh.from_vtk, points.astype(np.float64),
-                                  local.astype(np.int64).ravel(), offsets, types, point_data=point_data,
+                                  local.astype(np.int64, copy=False), offsets, types, point_data=point_data,
                                   cell_data=cell_data)
 
 
