@@ -5,6 +5,7 @@ element blocks of different types, named blocks, node and element variables (a t
 table leaving some out), several time steps; each rank reads only its piece; the CLI
 renders them, under mpiexec -n 3 byte for byte as in one process."""
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -445,7 +446,7 @@ def test_a_file_written_by_vtk_exodus_writer(tmp_path):
     mesh = hybridvr.load(_row_without_pyramids(tmp_path))
     grid = vtkUnstructuredGrid()
     points = vtkPoints()
-    points.SetData(numpy_to_vtk(mesh.points))
+    points.SetData(numpy_to_vtk(mesh.points, deep=True))
     grid.SetPoints(points)
     for code, (a, b) in zip(mesh.cell_types, zip(mesh.offsets[:-1], mesh.offsets[1:])):
         grid.InsertNextCell(int(code), int(b - a), [int(v) for v in mesh.connectivity[a:b]])
@@ -457,11 +458,12 @@ def test_a_file_written_by_vtk_exodus_writer(tmp_path):
     ident.SetName("ident")
     grid.GetCellData().AddArray(ident)
     path = tmp_path / "vtk.exo"
-    writer = vtkExodusIIWriter()
+    writer = vtkExodusIIWriter()  # vtkPExodusIIWriter once vtkIOParallelExodus is loaded (import vtk does)
     writer.SetFileName(str(path))
     writer.SetInputData(grid)
     writer.WriteAllTimeStepsOff()
-    writer.Write()
+    with serial_vtk_controller():
+        writer.Write()
     got = hybridvr.load(path)
     # vtkExodusIIWriter makes one block per cell type: compare cell by cell through the
     # coordinates of each cell's nodes (node numbers may be renumbered). It stores a
@@ -476,6 +478,23 @@ def test_a_file_written_by_vtk_exodus_writer(tmp_path):
     np.testing.assert_array_equal(got.point_data["heat"], got.points @ [1.0, -2.0, 0.5])
     contents = exodus_contents(path)
     assert sorted(b["read_as"] for b in contents["blocks"]) == ["hexahedron", "tetra", "wedge"]
+
+
+@contextlib.contextmanager
+def serial_vtk_controller():
+    """A one-process global controller for VTK's parallel writers (vtkPExodusIIWriter
+    dereferences the global controller, which is None without MPI: a segfault)."""
+    from vtkmodules.vtkParallelCore import vtkDummyController, vtkMultiProcessController
+
+    if vtkMultiProcessController.GetGlobalController() is not None:
+        yield
+        return
+    controller = vtkDummyController()
+    vtkMultiProcessController.SetGlobalController(controller)
+    try:
+        yield
+    finally:
+        vtkMultiProcessController.SetGlobalController(None)
 
 
 def _row_without_pyramids(tmp_path):
