@@ -18,7 +18,9 @@ struct CancelScope::Saved {
 };
 
 CancelScope::CancelScope() : saved_(new Saved) {
-  cancel_signal().store(0);
+  int left = cancel_signal().load();
+  while (left > 0 && !cancel_signal().compare_exchange_weak(left, 0)) {
+  }
   struct sigaction action {};
   action.sa_handler = set_cancel_flag;
   sigemptyset(&action.sa_mask);

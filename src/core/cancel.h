@@ -6,13 +6,28 @@
 
 namespace hybridvr {
 
-/// The signal that asked to stop (0: none).
+/// The signal that asked to stop (0: none; kCancelRequested: request_cancel()).
 std::atomic<int>& cancel_signal();
+
+/// The value request_cancel() leaves in cancel_signal() (no signal has a negative number).
+constexpr int kCancelRequested = -1;
+
+/// Asks the core call in progress (or the next one) to stop, from any thread: an
+/// interactive viewer cancels a render that a newer event made stale. Unlike a signal,
+/// a request survives the start of the next CancelScope, until clear_cancel_request().
+inline void request_cancel() { cancel_signal().store(kCancelRequested); }
+
+/// Withdraws a request_cancel() that no core call has seen (a signal stays).
+inline void clear_cancel_request() {
+  int expected = kCancelRequested;
+  cancel_signal().compare_exchange_strong(expected, 0);
+}
 
 inline bool cancel_requested() { return cancel_signal().load(std::memory_order_relaxed) != 0; }
 
 /// Installs the flag-setting handlers for SIGINT and SIGTERM for its lifetime and puts
-/// the previous handlers back afterwards.
+/// the previous handlers back afterwards. It clears a signal left from before, not a
+/// request_cancel() (that may come between two core calls of one render).
 class CancelScope {
  public:
   CancelScope();

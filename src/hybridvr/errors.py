@@ -66,3 +66,8 @@ class MissingDependencyError(HybridVRError, ImportError):
 
 class OutputError(HybridVRError, OSError):
     """An output file cannot be written (missing folder, no permission, refusal to overwrite)."""
+
+
+class RenderCancelled(HybridVRError):
+    """A render was cancelled on request (``hybridvr._core.request_cancel()``), e.g. by an
+    interactive viewer whose newer event made the frame in progress stale."""

@@ -48,8 +48,9 @@ inline Table1D table_from(const float* entries, size_t count, std::pair<double, 
 }
 
 /// Runs f() without the GIL, with Ctrl-C / SIGTERM turned into a cancel flag the core
-/// polls; afterwards a SIGINT becomes KeyboardInterrupt and a SIGTERM is re-raised
-/// (so the process ends as the signal asks). f must return a value.
+/// polls; afterwards a SIGINT becomes KeyboardInterrupt, a SIGTERM is re-raised (so the
+/// process ends as the signal asks) and a request_cancel() becomes
+/// hybridvr.errors.RenderCancelled (and is cleared). f must return a value.
 template <class F>
 auto run_cancellable(F&& f) {
   int received = 0;
@@ -61,6 +62,12 @@ auto run_cancellable(F&& f) {
     return r;
   }();
   if (received == SIGTERM) std::raise(SIGTERM);
+  if (received == kCancelRequested) {
+    clear_cancel_request();
+    nb::object cancelled = nb::module_::import_("hybridvr.errors").attr("RenderCancelled");
+    PyErr_SetString(cancelled.ptr(), "the render was cancelled (request_cancel)");
+    throw nb::python_error();
+  }
   if (received) {
     PyErr_SetNone(PyExc_KeyboardInterrupt);
     throw nb::python_error();
