@@ -1,0 +1,131 @@
+"""hybridvr view in a real browser: headless Chromium (Debian's chromium and
+chromium-driver) driven by Selenium loads the page, waits for a frame, drags, zooms and
+types a bad value. CI installs Chromium (.ci/run); there, a missing browser fails the
+test instead of skipping it."""
+
+import json
+import os
+import shutil
+import urllib.request
+
+import numpy as np
+import pytest
+
+from hybridvr import Camera
+
+from _viewer import png_array, running_viewer, small_mesh
+
+SIZE = (160, 120)
+
+
+def _browser_paths():
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    driver = shutil.which("chromedriver")
+    if chromium and driver:
+        return chromium, driver
+    message = "headless Chromium is not installed: apt-get install -y chromium chromium-driver"
+    if os.environ.get("CI") == "true":
+        pytest.fail(message + " (CI must run the browser test; .ci/run installs it)")
+    pytest.skip(message)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    selenium = pytest.importorskip("selenium")  # in the test extra: CI has it
+    del selenium
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    chromium, driver = _browser_paths()
+    options = webdriver.ChromeOptions()
+    options.binary_location = chromium
+    for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                     "--window-size=900,700", "--force-device-scale-factor=1"):
+        options.add_argument(argument)
+    chrome = webdriver.Chrome(service=Service(executable_path=driver), options=options)
+    chrome.set_page_load_timeout(60)
+    yield chrome
+    chrome.quit()
+
+
+def _served(server):
+    with urllib.request.urlopen(f"http://127.0.0.1:{server.port}/state?token={server.token}", timeout=30) as r:
+        return json.loads(r.read())
+
+
+def _wait_for_full_frame(browser, after_id=0):
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    def shown(driver):
+        frame = driver.find_element("id", "frame")
+        frame_id = frame.get_attribute("data-frame-id")
+        ok = frame.get_attribute("data-quality") == "full" and frame_id is not None and int(frame_id) > after_id
+        return int(frame_id) if ok else False
+    return WebDriverWait(browser, 120, poll_frequency=0.1).until(shown)
+
+
+def _picture(browser):
+    """The frame as the page shows it (RGB pixels of the <img> element)."""
+    return png_array(browser.find_element("id", "frame").screenshot_as_png)[..., :3]
+
+
+def test_drag_orbits_like_vtk_and_the_wheel_zooms(browser):
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
+
+    pytest.importorskip("vtkmodules")
+    from vtkmodules.vtkRenderingCore import vtkCamera
+
+    # A view up orthogonal to the view direction: then the page's moves (however the
+    # browser groups them into events) add up to one rotation, as in VTK.
+    start = Camera((0.3, -4.0, 0.2), (0.3, 0.0, 0.2), view_up=(0, 0, 1))
+    with running_viewer(small_mesh(), size=SIZE, samples=32, camera=start) as (server, _):
+        browser.get(server.url)
+        first = _wait_for_full_frame(browser)
+        before_picture, before = _picture(browser), Camera.from_dict(_served(server)["state"]["camera"])
+        frame = browser.find_element("id", "frame")
+        assert (frame.size["width"], frame.size["height"]) == SIZE
+        drag = ActionChains(browser).move_to_element(frame).click_and_hold()
+        for _ in range(4):
+            drag = drag.move_by_offset(10, 0)
+        drag.release().perform()
+        second = _wait_for_full_frame(browser, first)
+        after = Camera.from_dict(_served(server)["state"]["camera"])
+        # vtkInteractorStyleTrackballCamera::Rotate: 40 px right on a 160 px wide view.
+        reference = vtkCamera()
+        reference.SetPosition(*before.position)
+        reference.SetFocalPoint(*before.focal_point)
+        reference.SetViewUp(*before.view_up)
+        reference.Azimuth(40 * (-20.0 / SIZE[0]) * 10.0)
+        reference.OrthogonalizeViewUp()
+        np.testing.assert_allclose(after.position, reference.GetPosition(), atol=1e-9)
+        np.testing.assert_allclose(after.focal_point, before.focal_point, atol=1e-12)
+        after_picture = _picture(browser)
+        assert after_picture.shape == before_picture.shape
+        assert np.abs(after_picture.astype(int) - before_picture.astype(int)).mean() > 1.0
+
+        ActionChains(browser).scroll_from_origin(ScrollOrigin.from_element(frame), 0, 100).perform()  # back: out
+        _wait_for_full_frame(browser, second)
+        zoomed = Camera.from_dict(_served(server)["state"]["camera"])
+        assert zoomed.distance == pytest.approx(after.distance * 1.1**2, rel=1e-9)
+
+
+def test_bad_input_is_shown_on_the_page(browser):
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    with running_viewer(small_mesh(), size=SIZE, samples=32) as (server, _):
+        browser.get(server.url)
+        first = _wait_for_full_frame(browser)
+        box = browser.find_element("id", "opacity")
+        box.clear()
+        box.send_keys("0:0,zero:1\n")
+        browser.execute_script("arguments[0].dispatchEvent(new Event('change'))", box)
+        message = browser.find_element("id", "message")
+        WebDriverWait(browser, 60).until(lambda d: message.is_displayed() and "opacity" in message.text)
+        assert "point 1" in message.text
+        samples = browser.find_element("id", "samples")
+        samples.clear()
+        samples.send_keys("16")
+        browser.execute_script("arguments[0].dispatchEvent(new Event('change'))", samples)
+        _wait_for_full_frame(browser, first)  # the server goes on
+        assert _served(server)["state"]["samples"] == 16
