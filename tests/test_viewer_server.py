@@ -362,3 +362,14 @@ def test_trackball_moves_the_camera_as_vtk_does(dx, dy, parallel):
     else:
         theirs.Dolly(1.1**6)
         np.testing.assert_allclose(ours.position, theirs.GetPosition(), atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["hybridvr.viewer.interaction", "hybridvr.viewer.state", "hybridvr.viewer.session",
+                                  "hybridvr.viewer.server", "hybridvr.viewer.widget"])
+def test_docstring_examples(name):
+    import doctest
+    import importlib
+
+    failures, attempted = doctest.testmod(importlib.import_module(name),
+                                          optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert failures == 0 and attempted > 0

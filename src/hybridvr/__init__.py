@@ -22,4 +22,12 @@ from .transfer import TransferFunction
 __version__ = "0.1.0"
 
 __all__ = ["Camera", "CurvilinearGrid", "PointCloud", "load", "RectilinearGrid", "RenderResult", "TransferFunction",
-           "UnstructuredMesh", "ViewFrame", "errors", "render"]
+           "UnstructuredMesh", "ViewFrame", "Viewer", "errors", "render"]
+
+
+def __getattr__(name):
+    if name == "Viewer":  # the Jupyter widget: imports anywidget only when asked for
+        from .viewer.widget import Viewer
+
+        return Viewer
+    raise AttributeError(f"module 'hybridvr' has no attribute {name!r}")

@@ -112,8 +112,9 @@ class ViewSession:
     >>> from hybridvr.viewer.backend import Backend
     >>> d = demo_tets(target_tets=2000)
     >>> backend = Backend(UnstructuredMesh(d["points"], {"tetra": d["tetra"]}, point_data=d["point_data"]))
-    >>> frames = []
-    >>> session = ViewSession(backend, default_state(backend, size=(32, 24), samples=16), frames.append, print)
+    >>> frames, messages = [], []
+    >>> session = ViewSession(backend, default_state(backend, size=(32, 24), samples=16), frames.append,
+    ...                       messages.append)
     >>> frame = session.render_now()
     >>> frame.width, frame.height, frame.quality
     (32, 24, 'full')
@@ -133,6 +134,7 @@ class ViewSession:
         self._summary_key = None
         self.summary = None
         self.last_frame = None
+        self.last_full_frame = None
         self.frames = 0
         self.cancelled = 0  # frames cancelled by a newer event (for tests and the status line)
         self._cond = threading.Condition()
@@ -333,9 +335,12 @@ class ViewSession:
         self._good = job.state.copy()
         self.frames += 1
         png = _png(result.image())
-        return Frame(id=self.frames, quality=job.quality, png=png, width=params["width"], height=params["height"],
+        frame = Frame(id=self.frames, quality=job.quality, png=png, width=params["width"], height=params["height"],
                      camera=job.state.camera.to_dict(), seconds=time.monotonic() - job.asked_at,
                      render_seconds=render_seconds, result=result)
+        if job.quality == "full":
+            self.last_full_frame = frame
+        return frame
 
     def render_now(self, quality="full"):
         """Render the current state at once on the render thread and return the Frame
