@@ -256,7 +256,8 @@ def test_save_writes_what_render_scene_and_movie_path_take(tmp_path, mesh):
     data_file = tmp_path / "mesh.npz"
     save_npz(data_file, mesh)
     data = hybridvr.load(str(data_file))
-    with running_viewer(data, source_file=str(data_file), save_dir=tmp_path, colormap="magma", **SMALL) \
+    with running_viewer(data, source_file=str(data_file), save_dir=tmp_path, colormap="magma",
+                        options={"large_element_samples": 50}, **SMALL) \
             as (server, _):
         async def script(client, http):
             await client.next("frame")
@@ -273,6 +274,7 @@ def test_save_writes_what_render_scene_and_movie_path_take(tmp_path, mesh):
     assert second["keyframes"] == 2 and first["files"][0].endswith("first.png")
     scene = (tmp_path / "first.toml").read_text()
     assert 'camera = "first.camera.json"' in scene and 'colormap = "magma"' in scene
+    assert "large-element-samples = 50" in scene
     out = tmp_path / "batch.png"
     run = subprocess.run([*HYBRIDVR, "render", "--scene", str(tmp_path / "first.toml"),
                           "-o", str(out)], capture_output=True, text=True, timeout=300)

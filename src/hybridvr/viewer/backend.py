@@ -72,13 +72,14 @@ def field_summary(piece, comm, field, log, bins=HISTOGRAM_BINS):
 
 def render_frame(piece, comm, params, progress=None):
     """One frame of `params` (a dict: field, opacity_field, scale, transfer_function,
-    camera, width, height, samples, sampler, background); the RenderResult on rank 0."""
+    camera, width, height, samples, sampler, background, options: more render()
+    arguments); the RenderResult on rank 0."""
     log = params["scale"] == "log"
     color, opacity = _specs(piece, comm, params["field"], params["opacity_field"], log)
     return render(piece, color, opacity_field=opacity, camera=params["camera"],
                   transfer_function=params["transfer_function"], width=params["width"], height=params["height"],
                   samples=params["samples"], sampler=params["sampler"], background=params["background"],
-                  progress=progress, comm=comm if comm.size > 1 else None)
+                  progress=progress, comm=comm if comm.size > 1 else None, **params.get("options", {}))
 
 
 COMMANDS = {"summary": field_summary, "render": render_frame}

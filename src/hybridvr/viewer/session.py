@@ -308,7 +308,8 @@ class ViewSession:
             samples = max(1, min(samples, max(16, round(samples * scale))))
         return {"field": state.field, "opacity_field": state.opacity_field, "scale": state.scale,
                 "transfer_function": state.transfer_function(), "camera": state.camera, "width": width,
-                "height": height, "samples": samples, "sampler": state.sampler, "background": state.background}
+                "height": height, "samples": samples, "sampler": state.sampler, "background": state.background,
+                "options": state.options}
 
     def _render(self, job):
         """The frame of `job`, or None when a newer event cancelled it."""

@@ -24,6 +24,8 @@ SCALES = ("linear", "log")
 COLORMAPS = ("viridis", "plasma", "inferno", "magma", "cividis", "turbo", "coolwarm", "gray", "cubehelix")
 #: The settings a page's "set" message may change.
 SETTABLE = ("field", "colormap", "opacity", "range", "scale", "samples", "size", "sampler")
+#: The render() options a viewer passes on unchanged (from the command line), also into saved scene files.
+RENDER_OPTIONS = ("small_elements", "large_element_samples", "kernel", "threads", "max_memory")
 
 
 def _opacity_points(value):
@@ -110,9 +112,11 @@ class ViewState:
     opacity_field: str | None = None
     background: tuple = (0.0, 0.0, 0.0)
     unit_distance: float | None = None
+    #: More keyword arguments of :func:`hybridvr.render` (RENDER_OPTIONS), as given.
+    options: dict = dataclasses.field(default_factory=dict)
 
     def copy(self):
-        return dataclasses.replace(self, camera=self.camera.copy(),
+        return dataclasses.replace(self, camera=self.camera.copy(), options=dict(self.options),
                                    opacity=None if self.opacity is None else list(self.opacity))
 
     def changed(self, changes):
@@ -229,7 +233,7 @@ def scene_toml(state, *, file, camera_file, extra=None):
             "range": None if state.range is None else list(state.range),
             "opacity": None if state.opacity is None else [list(p) for p in state.opacity],
             "unit_distance": state.unit_distance, "background": list(state.background), "camera": camera_file,
-            **(extra or {})}
+            **{key: value for key, value in state.options.items() if key in RENDER_OPTIONS}, **(extra or {})}
     lines = ["# hybridvr view: render this view with  hybridvr render --scene THIS_FILE"]
     lines += [f"{key.replace('_', '-')} = {_toml_value(value)}" for key, value in keys.items() if value is not None]
     return "\n".join(lines) + "\n"
