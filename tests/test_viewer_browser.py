@@ -129,3 +129,80 @@ def test_bad_input_is_shown_on_the_page(browser):
         browser.execute_script("arguments[0].dispatchEvent(new Event('change'))", samples)
         _wait_for_full_frame(browser, first)  # the server goes on
         assert _served(server)["state"]["samples"] == 16
+
+
+# The widget's JavaScript in the same browser: its ES module rendered into a page with a
+# stand-in for anywidget's model that carries messages to and from the Python widget.
+MOCK_MODEL = """
+const [source, done] = [arguments[0], arguments[arguments.length - 1]];
+window.outbox = [];
+const listeners = [];
+window.model = {
+  send: (msg) => window.outbox.push(msg),
+  on: (name, callback) => { if (name === "msg:custom") listeners.push(callback); },
+};
+window.deliver = (msg, base64) => {
+  const buffers = base64 ? [new DataView(Uint8Array.from(atob(base64), (c) => c.charCodeAt(0)).buffer)] : [];
+  for (const callback of listeners) callback(msg, buffers);
+};
+const url = URL.createObjectURL(new Blob([source], { type: "text/javascript" }));
+import(url).then((module) => {
+  const el = document.createElement("div");
+  document.body.append(el);
+  module.default.render({ model: window.model, el });
+  done("ok");
+}).catch((error) => done(String(error)));
+"""
+
+
+def test_the_widget_script_talks_to_the_python_widget(browser):
+    import base64
+    import time
+
+    import hybridvr
+    from selenium.webdriver.common.action_chains import ActionChains
+
+    from test_viewer_widget import Recording
+
+    viewer = hybridvr.Viewer(small_mesh(), "density", size=SIZE, samples=16,
+                             camera=Camera((0.3, -4.0, 0.2), (0.3, 0.0, 0.2), view_up=(0, 0, 1)))
+    try:
+        recording = Recording(viewer)
+        browser.get("about:blank")
+        assert browser.execute_async_script(MOCK_MODEL, viewer._esm) == "ok"
+        delivered = 0
+
+        def pump():
+            """Page -> Python (the outbox), Python -> page (what the widget sent)."""
+            nonlocal delivered
+            for message in browser.execute_script("return window.outbox.splice(0)"):
+                viewer._receive(viewer, message, [])
+            with recording.arrived:
+                pending = recording.sent[delivered:]
+                delivered = len(recording.sent)
+            for content, buffers in pending:
+                data = base64.b64encode(bytes(buffers[0])).decode() if buffers else None
+                browser.execute_script("window.deliver(arguments[0], arguments[1])", content, data)
+
+        def shown_full(after):
+            for _ in range(600):
+                pump()
+                frame = browser.find_element("css selector", "#frame")
+                frame_id = frame.get_attribute("data-frame-id")
+                if frame.get_attribute("data-quality") == "full" and frame_id and int(frame_id) > after:
+                    return int(frame_id)
+                time.sleep(0.1)
+            raise AssertionError("no full frame shown")
+
+        first = shown_full(0)
+        assert browser.find_element("css selector", "#field").get_attribute("value") == "density"
+        before = viewer.camera
+        frame = browser.find_element("css selector", "#frame")
+        ActionChains(browser).move_to_element(frame).click_and_hold().move_by_offset(20, 0).release().perform()
+        shown_full(first)
+        from hybridvr.viewer import interaction
+
+        expected = interaction.orbit(before.copy(), 20, 0, *SIZE)
+        np.testing.assert_allclose(viewer.camera.position, expected.position, atol=1e-9)
+    finally:
+        viewer.close()
