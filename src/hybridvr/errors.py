@@ -72,3 +72,8 @@ class TransferFunctionWarning(UserWarning):
     """The transfer function misses the data: its range or opacity points lie outside the
     field's range, or its opacity is 0 (or 1) over all of it. A warning, not an error:
     the picture is made, but it is likely not the one meant."""
+
+
+class RenderCancelled(HybridVRError):
+    """A render was cancelled on request (``hybridvr._core.request_cancel()``), e.g. by an
+    interactive viewer whose newer event made the frame in progress stale."""
