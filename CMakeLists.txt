@@ -57,6 +57,7 @@ if(HYBRIDVR_NOSTRIP)
 endif()
 nanobind_add_module(_core NB_STATIC NOMINSIZE ${HYBRIDVR_STRIP}
   src/core/bindings/module.cpp
+  src/core/bindings/bind_frame.cpp
   src/core/bindings/bind_raster.cpp
   src/core/bindings/bind_store.cpp
   src/core/bindings/bind_composite.cpp

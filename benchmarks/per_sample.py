@@ -70,8 +70,11 @@ def scene(tets, size, samples, shrink=1.0):
 
 
 def composite(store, frame, tables, works=None):
-    return _core.composite(store, frame.as_core_dict(), tables.color_table, tables.color_domain, tables.opacity_table,
-                           tables.opacity_domain, 0, 0, 0.04, 1.0, None, None, works=works)
+    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table, tables.opacity_domain)
+    options = _core.CompositeOptions(transfer, unit_distance=0.04, early_termination=1.0)
+    if works is None:
+        return _core.composite(store, frame.core, options)
+    return _core.stage3_composite(works, store, frame.core, options)
 
 
 def run(args):
@@ -82,7 +85,7 @@ def run(args):
 
     def stage1():
         store = _core.SampleStore(frame.width, frame.height, frame.samples, 1)
-        _, stats, _ = _core.rasterize_stage1(store, arrays, frame.as_core_dict(), 2**62, False, tables.opacity_table,
+        _, stats, _ = _core.rasterize_stage1(store, arrays, frame.core, 2**62, False, tables.opacity_table,
                                              tables.opacity_domain, 0, 0)
         return store, stats
 
@@ -99,7 +102,7 @@ def run(args):
 
     def stage3():
         store = _core.SampleStore(frame.width, frame.height, frame.samples, 1)
-        return composite(store, frame, tables, works=[_core.raster_work(arrays, frame.as_core_dict(), everything)])
+        return composite(store, frame, tables, works=[_core.raster_work(arrays, frame.core, everything)])
 
     t3, (_, s3) = best_seconds(stage3, args.repeat)
     samples3 = int(s3["samples_written"])
@@ -113,7 +116,7 @@ def run(args):
 
     def setup():
         store = _core.SampleStore(far_frame.width, far_frame.height, far_frame.samples, 1)
-        _, stats, _ = _core.rasterize_stage1(store, far_arrays, far_frame.as_core_dict(), 2**62, False,
+        _, stats, _ = _core.rasterize_stage1(store, far_arrays, far_frame.core, 2**62, False,
                                              tables.opacity_table, tables.opacity_domain, 0, 0)
         return stats
 

@@ -212,7 +212,7 @@ def rasterize(frame, mesh, fields, per_node, *, large=100, nearest=False, table=
     arrays = _core.MeshArrays(camera_points, mesh.points, mesh.connectivity, mesh.offsets,
                               mesh.cell_types, fields, list(per_node))
     store = _core.SampleStore(frame.width, frame.height, frame.samples, len(fields))
-    core_frame = frame.as_core_dict()
+    core_frame = frame.core
     if opacity_channel is None:
         opacity_channel = len(fields) - 1
     deferred, stats1, _ = _core.rasterize_stage1(store, arrays, core_frame, large, nearest,

@@ -112,18 +112,21 @@ def test_world_to_camera_keeps_precision_far_from_the_origin():
                                views[0].world_to_camera(local), rtol=0, atol=1e-12)
 
 
-def test_view_frame_is_frozen_and_as_core_dict_is_plain():
+def test_view_frame_is_frozen_and_its_core_frame_matches():
     view = perspective_camera().frame(BOX, 64, 32, 100)
     with pytest.raises(dataclasses.FrozenInstanceError, match="near"):
         view.near = 1.0
     with pytest.raises(ValueError, match="read-only"):
         view.position[0] = 0.0
-    core = view.as_core_dict()
-    assert set(core) == {"width", "height", "samples", "near", "far", "dz", "perspective",
-                         "tan_half", "aspect", "parallel_scale"}
-    assert {type(value) for value in core.values()} <= {int, float, bool}
-    assert core["aspect"] == 2.0 and core["perspective"] is True
-    assert core["tan_half"] == pytest.approx(math.tan(math.radians(20.0)))
+    core = view.core
+    assert core is view.core  # made once per frame
+    for name in ("width", "height", "samples", "near", "far", "dz", "perspective", "tan_half", "aspect",
+                 "parallel_scale"):
+        assert getattr(core, name) == getattr(view, name), name
+    assert core.aspect == 2.0 and core.perspective is True
+    assert core.tan_half == pytest.approx(math.tan(math.radians(20.0)))
+    with pytest.raises(AttributeError):
+        core.width = 3
     assert isinstance(view, ViewFrame)
 
 

@@ -41,7 +41,7 @@ def sample_direct(grid, camera, width=24, height=20, samples=40, large=100, fiel
     arrays = _core.GridArrays(*(a - r for a, r in zip(grid.axes, reference)), [selected.values],
                               [selected.per_node], [True, True, True])
     store = _core.SampleStore(width, height, samples, 1)
-    core_frame = frame.as_core_dict()
+    core_frame = frame.core
     deferred, _ = _core.direct_stage1(store, arrays, core_frame, basis, large)
     _core.direct_stage3(store, [arrays], [deferred], core_frame, basis, np.arange(store.num_tiles, dtype=np.int32))
     where, values = store.sample_list()

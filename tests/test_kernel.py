@@ -66,7 +66,7 @@ def splat(frame, points, *, kernel="paper", epsilon=EPSILON, min_radius=-1.0, la
     """Stage 1, then stage 3 of the deferred points over `tiles` (default all)."""
     if store is None:
         store = _core.SampleStore(frame.width, frame.height, frame.samples, points.channels + 1, additive=True)
-    core_frame = frame.as_core_dict()
+    core_frame = frame.core
     deferred, stats1 = _core.kernel_stage1(store, points, core_frame, kernel, epsilon, min_radius, large)
     if tiles is None:
         tiles = np.arange(store.num_tiles, dtype=np.int32)
@@ -241,7 +241,7 @@ def test_footprints_agree_with_deferral_and_contain_the_samples():
     frame = make_frame("perspective")
     centers, radii, values = random_cloud(rng)
     points = kernel_points(frame, centers, radii, values, [1.0])
-    fps = _core.kernel_footprints(points, frame.as_core_dict(), np.arange(len(centers)), -1.0)
+    fps = _core.kernel_footprints(points, frame.core, np.arange(len(centers)), -1.0)
     assert fps.shape == (len(centers), 7) and fps.dtype == np.int64
     _, deferred, _, _ = splat(frame, points, large=100)
     np.testing.assert_array_equal(deferred, np.flatnonzero(fps[:, 6] > 100))
@@ -334,9 +334,13 @@ OPACITY = np.array([0.4, 0.4], np.float32)
 
 def composite(frame, store, channels, *, fade_weight, offsets, opacity_channel=0, unit=None):
     unit = frame.dz if unit is None else unit
-    return _core.composite(store, frame.as_core_dict(), RAMP, (0.0, 1.0), OPACITY, (0.0, 1.0), 0, opacity_channel,
-                           unit, 0.995, None, None, weight_channel=channels, fade_weight=fade_weight,
-                           value_offsets=offsets)
+    options = _core.CompositeOptions(ramp_tables(), opacity_channel=opacity_channel, unit_distance=unit,
+                                     weight_channel=channels, fade_weight=fade_weight, value_offsets=offsets)
+    return _core.composite(store, frame.core, options)
+
+
+def ramp_tables():
+    return _core.TransferTables(RAMP, (0.0, 1.0), OPACITY, (0.0, 1.0))
 
 
 def test_uniform_cloud_composites_to_the_colour_of_its_value():
@@ -403,9 +407,10 @@ def test_plain_stores_composite_unchanged_with_the_new_keywords():
     runs = np.array([[5, 0, S], [W * 3 + 7, 4, 9]], np.int64)
     values = rng.uniform(0, 1, S + 9).astype(np.float32)
     store.merge(runs, values, np.zeros((0, 3), np.int64), np.zeros((0, 3), np.float32))
-    args = (store, frame.as_core_dict(), RAMP, (0.0, 1.0), OPACITY, (0.0, 1.0), 0, 0, frame.dz, 0.995, None, None)
-    plain, _ = _core.composite(*args)
-    explicit, _ = _core.composite(*args, weight_channel=-1, fade_weight=0.0, value_offsets=[])
+    plain, _ = _core.composite(store, frame.core, _core.CompositeOptions(ramp_tables(), unit_distance=frame.dz))
+    explicit_options = _core.CompositeOptions(ramp_tables(), unit_distance=frame.dz, weight_channel=-1,
+                                              fade_weight=0.0, value_offsets=[])
+    explicit, _ = _core.composite(store, frame.core, explicit_options)
     np.testing.assert_array_equal(plain.view(np.uint32), explicit.view(np.uint32))
     assert (plain[..., 3] > 0).sum() == 2
 
@@ -415,7 +420,7 @@ def test_plain_stores_composite_unchanged_with_the_new_keywords():
 # --------------------------------------------------------------------------------------
 def test_bad_input_is_rejected():
     frame = make_frame("perspective")
-    core_frame = frame.as_core_dict()
+    core_frame = frame.core
     centers, radii, values = random_cloud(np.random.default_rng(90), n=4)
     points = kernel_points(frame, centers, radii, values, [0.0])
     store = _core.SampleStore(W, H, S, 2, additive=True)
@@ -460,14 +465,15 @@ def test_composite_rejects_mismatched_kernel_options():
     plain_store = _core.SampleStore(W, H, S, 2)
 
     def run(store, **kw):
-        return _core.composite(store, frame.as_core_dict(), RAMP, (0.0, 1.0), OPACITY, (0.0, 1.0), 0, 0,
-                               1.0, 0.995, None, None, **kw)
+        return _core.composite(store, frame.core, _core.CompositeOptions(ramp_tables(), **kw))
 
-    with pytest.raises(ValueError, match="the store is additive .* pass weight_channel"):
+    with pytest.raises(ValueError, match="the store is additive .* need weight_channel"):
         run(kernel_store)
     with pytest.raises(ValueError, match="weight_channel given but the store is not additive"):
         run(plain_store, weight_channel=1)
-    with pytest.raises(ValueError, match="weight_channel = 0, expected the store's last channel, 1"):
+    with pytest.raises(ValueError, match="weight_channel = 1, expected the store's last channel, 2"):
+        run(_core.SampleStore(W, H, S, 3, additive=True), weight_channel=1)
+    with pytest.raises(ValueError, match="colour and opacity channels must come before weight_channel"):
         run(kernel_store, weight_channel=0)
     with pytest.raises(ValueError, match="2 value_offsets for 1 value channels"):
         run(kernel_store, weight_channel=1, value_offsets=[0.0, 1.0])

@@ -762,7 +762,7 @@ def test_bad_mesh_arrays_are_rejected():
                                 mesh.cell_types, fields, per_node)
 
     def stage1(mesh_arrays):
-        return _core.rasterize_stage1(store, mesh_arrays, frame.as_core_dict(), 100, False,
+        return _core.rasterize_stage1(store, mesh_arrays, frame.core, 100, False,
                                       fx.DEFAULT_TABLE, (0.0, 1.0), 0, 0)
 
     with pytest.raises(ValueError, match="field 0 has 3 values, expected 4"):
@@ -770,6 +770,6 @@ def test_bad_mesh_arrays_are_rejected():
     with pytest.raises(ValueError, match="need 1 or 2 fields"):
         stage1(arrays([np.ones(1)] * 3, [False] * 3))
     with pytest.raises(ValueError, match="element index.* out of range"):
-        _core.rasterize_stage3(store, arrays([np.ones(1)], [False]), frame.as_core_dict(),
+        _core.rasterize_stage3(store, arrays([np.ones(1)], [False]), frame.core,
                                np.array([1], np.int64), tiles)
     assert store.count_samples() == 0

@@ -1,4 +1,4 @@
-"""Stage 3 fused with compositing (composite(..., works=...)) against sampling first and
+"""Stage 3 fused with compositing (_core.stage3_composite) against sampling first and
 compositing after: the same pixels for every sampler, fewer samples made."""
 import numpy as np
 import pytest
@@ -12,8 +12,11 @@ W, H, S = 40, 32, 150
 
 
 def composite(store, frame, tables, works=None, tiles=None, **kernel):
-    return _core.composite(store, frame.as_core_dict(), tables.color_table, tables.color_domain, tables.opacity_table,
-                           tables.opacity_domain, 0, 0, 0.05, 0.995, None, tiles, works=works, **kernel)
+    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table, tables.opacity_domain)
+    options = _core.CompositeOptions(transfer, unit_distance=0.05, early_termination=0.995, **kernel)
+    if works is None:
+        return _core.composite(store, frame.core, options, tiles)
+    return _core.stage3_composite(works, store, frame.core, options, tiles)
 
 
 def frame_and_tables(bounds, values):
@@ -33,9 +36,9 @@ def mesh_case():
     tiles = lambda store: np.arange(store.num_tiles, dtype=np.int32)  # noqa: E731
 
     def unfused(store):
-        _core.rasterize_stage3(store, arrays, frame.as_core_dict(), everything, tiles(store))
+        _core.rasterize_stage3(store, arrays, frame.core, everything, tiles(store))
 
-    return frame, tables, 1, {}, unfused, lambda: [_core.raster_work(arrays, frame.as_core_dict(), everything)]
+    return frame, tables, 1, {}, unfused, lambda: [_core.raster_work(arrays, frame.core, everything)]
 
 
 def grid_case():
@@ -49,9 +52,9 @@ def grid_case():
     grid = _core.GridArrays(*(a - r for a, r in zip(axes, reference)), [f], [True], [True] * 3)
 
     def unfused(store):
-        _core.direct_stage3(store, [grid], [None], frame.as_core_dict(), basis, np.arange(store.num_tiles, dtype=np.int32))
+        _core.direct_stage3(store, [grid], [None], frame.core, basis, np.arange(store.num_tiles, dtype=np.int32))
 
-    return frame, tables, 1, {}, unfused, lambda: [_core.direct_work([grid], [None], frame.as_core_dict(), basis)]
+    return frame, tables, 1, {}, unfused, lambda: [_core.direct_work([grid], [None], frame.core, basis)]
 
 
 def kernel_case():
@@ -65,10 +68,10 @@ def kernel_case():
     kernel = dict(weight_channel=1, fade_weight=0.5 * _core.kernel_weight_at_zero("paper", 0.1), value_offsets=[offset])
 
     def unfused(store):
-        _core.kernel_stage3(store, points, frame.as_core_dict(), items, np.arange(store.num_tiles, dtype=np.int32),
+        _core.kernel_stage3(store, points, frame.core, items, np.arange(store.num_tiles, dtype=np.int32),
                             "paper", 0.1, -1.0)
 
-    return frame, tables, 2, kernel, unfused, lambda: [_core.kernel_work(points, frame.as_core_dict(), items, "paper",
+    return frame, tables, 2, kernel, unfused, lambda: [_core.kernel_work(points, frame.core, items, "paper",
                                                                          0.1, -1.0)]
 
 

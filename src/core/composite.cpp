@@ -10,9 +10,8 @@
 
 namespace hybridvr {
 
-TileCompositor::TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
-                               const ClassifyTables& tables)
-    : store_(store), frame_(frame), o_(options), tables_(tables) {}
+TileCompositor::TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options)
+    : store_(store), frame_(frame), o_(options), tables_(*options.tables) {}
 
 void TileCompositor::begin(int tile, unsigned quarters) {
   tile_ = tile;
@@ -96,12 +95,11 @@ void composite(const SampleStore& store, const Frame& frame, const CompositeOpti
     tiles = &all;
   }
   const int64_t n = int64_t(tiles->size());
-  const ClassifyTables tables(options.color, options.opacity);
   int64_t composited = 0, nans = 0, terminated = 0;
 #pragma omp parallel for schedule(dynamic, 4) reduction(+ : composited, nans, terminated)
   for (int64_t i = 0; i < n; ++i) {
     if (cancel_requested()) continue;  // Ctrl-C: the caller raises once the loop is done
-    TileCompositor tile(store, frame, options, tables);
+    TileCompositor tile(store, frame, options);
     tile.begin((*tiles)[i]);
     tile.add_slices(0, frame.samples);
     tile.finish(rgba);

@@ -12,8 +12,8 @@
 namespace hybridvr {
 
 struct CompositeOptions {
-  Table1D color;    // stride 3: RGB in [0, 1]
-  Table1D opacity;  // opacity in [0, 1] of the transfer function (per unit distance)
+  /// The transfer function as classification reads it (built once per frame; not owned).
+  const ClassifyTables* tables = nullptr;
   int color_channel = 0, opacity_channel = 0;
   double unit_distance = 1.0;  // world length over which the table's opacity holds
   double early_termination = 0.995;
@@ -55,8 +55,8 @@ inline unsigned quarter_bit(int x, int y) { return 1u << (2 * (y >= kQuarterSize
 /// compiled for the best vector instructions the processor has (simd_level()).
 class TileCompositor {
  public:
-  TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options,
-                 const ClassifyTables& tables);
+  /// `options.tables` must be set.
+  TileCompositor(const SampleStore& store, const Frame& frame, const CompositeOptions& options);
   /// Starts `tile`. `quarters` (bit 2 * (y >= kTileSize / 2) + (x >= kTileSize / 2) per
   /// 8 x 8 pixel quarter) says which pixels this rank composites; the others are left 0
   /// and never sampled (their ray_end is 0), as another rank owns them.

@@ -48,7 +48,6 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
     for (size_t i = 0; i < works[w]->footprints.size(); ++i)
       for_each_slot(works[w]->footprints[i], [&](int slot) { refs[fill[slot]++] = ItemRef{int32_t(w), int64_t(i)}; });
 
-  const ClassifyTables tables(options.color, options.opacity);
   auto footprint = [&](const ItemRef& r) -> const Footprint& { return works[r.work]->footprints[r.item]; };
   int64_t written = 0, updates = 0, composited = 0, nans = 0, terminated = 0;
 #pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, updates, composited, nans, terminated)
@@ -72,7 +71,7 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
           parts[num_parts++] = PixelRect{x0, x0 + kQuarterSize - 1, y0, y0 + kQuarterSize - 1};
         }
     }
-    TileCompositor compositor(store, frame, options, tables);
+    TileCompositor compositor(store, frame, options);
     compositor.begin(tile, quarters[slot]);
     SampleCounts counts;
     std::vector<ItemRef> active;

@@ -77,8 +77,8 @@ class PieceSampler(abc.ABC):
     @abc.abstractmethod
     def works(self, received):
         """Own deferred and `received` ([(source rank, Received)]) items as a list of core
-        stage-3 works, for stage 3 fused with compositing (``_core.composite(...,
-        works=...)``), which skips rays that are done."""
+        stage-3 works, for stage 3 fused with compositing (``_core.stage3_composite``),
+        which skips rays that are done."""
 
     @abc.abstractmethod
     def probe(self, footprints, grid, out):

@@ -20,7 +20,7 @@ class Scene:
     """What every rank needs, identical everywhere (from the global scene pass)."""
 
     frame: object
-    core_frame: dict
+    core_frame: object  # frame.core, the _core.Frame every core call takes
     tables: object
     unit_distance: float
     field_specs: tuple
@@ -38,6 +38,18 @@ class Scene:
     @property
     def opacity_channel(self):
         return len(self.field_specs) - 1
+
+    @functools.cached_property
+    def composite_options(self):
+        """The core's CompositeOptions of this frame (tables, channels, kernel), made once."""
+        tables = _core.TransferTables(self.tables.color_table, self.tables.color_domain, self.tables.opacity_table,
+                                      self.tables.opacity_domain)
+        kernel = {} if self.kernel is None else dict(
+            weight_channel=len(self.field_specs), fade_weight=self.kernel["fade_weight"],
+            value_offsets=list(self.kernel["offsets"]))
+        return _core.CompositeOptions(tables, color_channel=0, opacity_channel=self.opacity_channel,
+                                      unit_distance=self.unit_distance, early_termination=self.early_termination,
+                                      background_depth=self.background_depth, **kernel)
 
     @property
     def fused(self):
@@ -294,12 +306,11 @@ class RankFrame:
         `blocks_of` = (units, ImageUnits), returns (units, their blocks) instead."""
         s = self.scene
         self.stats["samples_nearest"] += self.store.resolve_candidates()
-        kernel = {} if s.kernel is None else dict(
-            weight_channel=len(s.field_specs), fade_weight=s.kernel["fade_weight"], value_offsets=s.kernel["offsets"])
-        rgba, stats = _core.composite(
-            self.store, s.core_frame, s.tables.color_table, s.tables.color_domain, s.tables.opacity_table,
-            s.tables.opacity_domain, 0, s.opacity_channel, s.unit_distance, s.early_termination,
-            s.background_depth, own_tiles, works=works, quarters=quarters, **kernel)
+        if works is None:
+            rgba, stats = _core.composite(self.store, s.core_frame, s.composite_options, own_tiles)
+        else:
+            rgba, stats = _core.stage3_composite(works, self.store, s.core_frame, s.composite_options, own_tiles,
+                                                 quarters)
         self.stats["samples_stage3"] += stats["samples_written"]
         self.stats["samples_overlapping"] += stats["overlapping_writes"]
         self.stats["kernel_updates"] += stats["kernel_updates"]

@@ -9,6 +9,7 @@ integer point ``(w, h, s)``.
 
 from __future__ import annotations
 
+import functools
 import math
 import operator
 from collections.abc import Mapping
@@ -626,9 +627,12 @@ class ViewFrame:
         """World length of one slice along each pixel's ray, ``(height, width)``."""
         return self.dz / self.cos_theta()
 
-    def as_core_dict(self):
-        """The scalar parameters as plain Python numbers, for the C++ binding."""
-        return {"width": int(self.width), "height": int(self.height), "samples": int(self.samples),
-                "near": float(self.near), "far": float(self.far), "dz": float(self.dz),
-                "perspective": bool(self.perspective), "tan_half": float(self.tan_half),
-                "aspect": float(self.aspect), "parallel_scale": float(self.parallel_scale)}
+    @functools.cached_property
+    def core(self):
+        """The frame as the compiled core takes it (a ``hybridvr._core.Frame``), made once."""
+        from hybridvr import _core
+
+        return _core.Frame(width=int(self.width), height=int(self.height), samples=int(self.samples),
+                           near=float(self.near), far=float(self.far), dz=float(self.dz),
+                           perspective=bool(self.perspective), tan_half=float(self.tan_half),
+                           aspect=float(self.aspect), parallel_scale=float(self.parallel_scale))

@@ -377,7 +377,7 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
         kernel = dict(kernel_options, offsets=tuple(0.5 * (lo + hi) for lo, hi in ranges))
         if isinstance(pieces[0], PointCloud):
             kernel["point_radius"] = _default_point_radius(comm, pieces, first_ids)
-    scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
+    scene = Scene(frame=frame, core_frame=frame.core, tables=tables, unit_distance=unit_distance,
                   field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, kernel=kernel,
                   infinity_stand_ins=tuple(infinity_stand_ins(lo, hi) for lo, hi in ranges), **options)
     return scene, first_ids, camera

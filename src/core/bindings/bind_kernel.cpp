@@ -100,10 +100,9 @@ nb::dict stats_dict(const KernelStats& s) {
   return d;
 }
 
-nb::tuple stage1(SampleStore& store, const KernelArrays& points, const nb::dict& frame_dict, const std::string& kernel,
+nb::tuple stage1(SampleStore& store, const KernelArrays& points, const Frame& frame, const std::string& kernel,
                  double epsilon, double min_radius, int64_t large_element_samples) {
   const KernelPoints view = points.view();
-  const Frame frame = frame_from_dict(frame_dict);
   const KernelOptions options = options_from(kernel, epsilon, min_radius, large_element_samples);
   KernelStats stats;
   std::vector<int64_t> deferred = run_cancellable([&] { return kernel_stage1(view, frame, options, store, stats); });
@@ -111,10 +110,9 @@ nb::tuple stage1(SampleStore& store, const KernelArrays& points, const nb::dict&
   return nb::make_tuple(to_numpy(std::move(deferred), {n}), stats_dict(stats));
 }
 
-nb::dict stage3(SampleStore& store, const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
+nb::dict stage3(SampleStore& store, const KernelArrays& points, const Frame& frame, const Int64s& items,
                 const CArray<int32_t, nb::ndim<1>>& tiles, const std::string& kernel, double epsilon, double min_radius) {
   const KernelPoints view = points.view();
-  const Frame frame = frame_from_dict(frame_dict);
   const KernelOptions options = options_from(kernel, epsilon, min_radius, 0);
   const std::vector<int64_t> list = checked_items(items, view, "kernel_stage3");
   std::vector<int32_t> own(tiles.data(), tiles.data() + tiles.size());
@@ -126,17 +124,16 @@ nb::dict stage3(SampleStore& store, const KernelArrays& points, const nb::dict& 
   return stats_dict(stats);
 }
 
-std::unique_ptr<Stage3Work> work(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
+std::unique_ptr<Stage3Work> work(const KernelArrays& points, const Frame& frame, const Int64s& items,
                                  const std::string& kernel, double epsilon, double min_radius) {
   const KernelPoints view = points.view();
   const KernelOptions options = options_from(kernel, epsilon, min_radius, 0);
-  return kernel_stage3_work(view, frame_from_dict(frame_dict), options, checked_items(items, view, "kernel_work"));
+  return kernel_stage3_work(view, frame, options, checked_items(items, view, "kernel_work"));
 }
 
-nb::ndarray<nb::numpy, int64_t> footprints(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
+nb::ndarray<nb::numpy, int64_t> footprints(const KernelArrays& points, const Frame& frame, const Int64s& items,
                                            double min_radius) {
   const KernelPoints view = points.view();
-  const Frame frame = frame_from_dict(frame_dict);
   check_min_radius(min_radius);
   const std::vector<int64_t> list = checked_items(items, view, "kernel_footprints");
   return footprint_rows(list.size(), [&](int64_t k) {
@@ -167,7 +164,7 @@ void bind_kernel(nb::module_& m) {
         "Stage 3: adds the kernels of points `items` over the listed tiles only; returns stats.");
   m.def("kernel_work", &work, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("kernel"),
         nb::arg("epsilon"), nb::arg("min_radius"), nb::keep_alive<0, 1>(),
-        "Points `items` as stage-3 work for composite(..., works=[...]).");
+        "Points `items` as stage-3 work for stage3_composite([...], ...).");
   m.def("kernel_footprints", &footprints, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("min_radius"),
         "Screen footprints (n, 7) int64 of the points' kernel spheres: x0, x1, y0, y1, d0, d1, lattice points.");
   m.def("kernel_weight_at_zero", &weight_at_zero, nb::arg("kernel"), nb::arg("epsilon"),

@@ -87,11 +87,10 @@ RasterOptions options_from(int64_t large_element_samples, bool nearest, const CA
   return options;
 }
 
-nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, int64_t large_element_samples,
+nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const Frame& frame, int64_t large_element_samples,
                  bool nearest, const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
                  int opacity_channel, int64_t first_global_id) {
   const MeshView view = mesh.view(first_global_id);
-  const Frame frame = frame_from_dict(frame_dict);
   const RasterOptions options = options_from(large_element_samples, nearest, opacity_table, opacity_domain, opacity_channel);
   RasterStats stats;
   std::vector<Footprint> fps;
@@ -102,10 +101,9 @@ nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
                         footprint_rows(n, [&](int64_t i) { return fps[i]; }));
 }
 
-nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
+nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const Frame& frame, const Int64s& elements,
                  const CArray<int32_t, nb::ndim<1>>& tiles) {
   const MeshView view = mesh.view(0);
-  const Frame frame = frame_from_dict(frame_dict);
   const std::vector<int64_t> list = checked_elements(elements, view, "rasterize_stage3");
   std::vector<int32_t> own(tiles.data(), tiles.data() + tiles.size());
   RasterStats stats;
@@ -114,7 +112,7 @@ nb::tuple stage3(SampleStore& store, const MeshArrays& mesh, const nb::dict& fra
   return nb::make_tuple(to_numpy(std::move(wrote), {n}), stats_dict(stats));
 }
 
-std::unique_ptr<Stage3Work> work(const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
+std::unique_ptr<Stage3Work> work(const MeshArrays& mesh, const Frame& frame, const Int64s& elements,
                                  std::optional<CArray<int64_t, nb::shape<-1, 7>>> footprints) {
   const MeshView view = mesh.view(0);
   std::vector<int64_t> list = checked_elements(elements, view, "raster_work");
@@ -124,14 +122,13 @@ std::unique_ptr<Stage3Work> work(const MeshArrays& mesh, const nb::dict& frame_d
       throw std::invalid_argument("raster_work: footprints must have one row per element");
     given = footprints_from_rows(footprints->data(), list.size());
   }
-  return raster_stage3_work(view, frame_from_dict(frame_dict), std::move(list), std::move(given));
+  return raster_stage3_work(view, frame, std::move(list), std::move(given));
 }
 
-nb::dict nearest(SampleStore& store, const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements,
+nb::dict nearest(SampleStore& store, const MeshArrays& mesh, const Frame& frame, const Int64s& elements,
                  const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
                  int opacity_channel, int64_t first_global_id) {
   const MeshView view = mesh.view(first_global_id);
-  const Frame frame = frame_from_dict(frame_dict);
   const std::vector<int64_t> list = checked_elements(elements, view, "add_nearest_candidates");
   const RasterOptions options = options_from(0, true, opacity_table, opacity_domain, opacity_channel);
   RasterStats stats;
@@ -148,9 +145,8 @@ nb::ndarray<nb::numpy, int32_t> screen_tet(const CArray<double, nb::shape<4, 3>>
   return to_numpy(std::move(out), {n, 3});
 }
 
-nb::ndarray<nb::numpy, int64_t> footprints(const MeshArrays& mesh, const nb::dict& frame_dict, const Int64s& elements) {
+nb::ndarray<nb::numpy, int64_t> footprints(const MeshArrays& mesh, const Frame& frame, const Int64s& elements) {
   const MeshView view = mesh.view(0);
-  const Frame frame = frame_from_dict(frame_dict);
   const std::vector<int64_t> list = checked_elements(elements, view, "element_footprints");
   return footprint_rows(list.size(), [&](int64_t i) {
     return element_footprint(view, frame, list[i], std::numeric_limits<int64_t>::max());
@@ -179,7 +175,7 @@ void bind_raster(nb::module_& m) {
         "Stage 3: samples `elements` over the listed tiles only; returns (wrote (n,) uint8 per element, stats).");
   m.def("raster_work", &work, nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("footprints").none() = nb::none(), nb::keep_alive<0, 1>(),
-        "Elements of `mesh` as stage-3 work for composite(..., works=[...]); `footprints` (n, 7), as "
+        "Elements of `mesh` as stage-3 work for stage3_composite([...], ...); `footprints` (n, 7), as "
         "rasterize_stage1 returns them for its deferred elements, saves computing them again.");
   m.def("add_nearest_candidates", &nearest, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("opacity_table"), nb::arg("opacity_domain"), nb::arg("opacity_channel"), nb::arg("first_global_id"),

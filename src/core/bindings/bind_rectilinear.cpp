@@ -93,10 +93,9 @@ std::vector<GridBlock> selected_bricks(const std::vector<const GridArrays*>& gri
   return out;
 }
 
-nb::tuple stage1(SampleStore& store, const GridArrays& grid, const nb::dict& frame_dict,
+nb::tuple stage1(SampleStore& store, const GridArrays& grid, const Frame& frame,
                  const CArray<double, nb::shape<4, 3>>& basis, int64_t large_element_samples) {
   const std::vector<GridBlock> bricks = grid_bricks(grid.block());
-  const Frame frame = frame_from_dict(frame_dict);
   const WorldRays rays = rays_from(basis);
   DirectStats stats;
   std::vector<int64_t> deferred =
@@ -106,10 +105,9 @@ nb::tuple stage1(SampleStore& store, const GridArrays& grid, const nb::dict& fra
 }
 
 nb::dict stage3(SampleStore& store, const std::vector<const GridArrays*>& grids,
-                const std::vector<std::optional<std::vector<int64_t>>>& bricks, const nb::dict& frame_dict,
+                const std::vector<std::optional<std::vector<int64_t>>>& bricks, const Frame& frame,
                 const CArray<double, nb::shape<4, 3>>& basis, const CArray<int32_t, nb::ndim<1>>& tiles) {
   const std::vector<GridBlock> selected = selected_bricks(grids, bricks);
-  const Frame frame = frame_from_dict(frame_dict);
   const WorldRays rays = rays_from(basis);
   std::vector<int32_t> own(tiles.data(), tiles.data() + tiles.size());
   DirectStats stats;
@@ -121,9 +119,9 @@ nb::dict stage3(SampleStore& store, const std::vector<const GridArrays*>& grids,
 }
 
 std::unique_ptr<Stage3Work> work(const std::vector<const GridArrays*>& grids,
-                                 const std::vector<std::optional<std::vector<int64_t>>>& bricks, const nb::dict& frame_dict,
+                                 const std::vector<std::optional<std::vector<int64_t>>>& bricks, const Frame& frame,
                                  const CArray<double, nb::shape<4, 3>>& basis) {
-  return direct_stage3_work(selected_bricks(grids, bricks), frame_from_dict(frame_dict), rays_from(basis));
+  return direct_stage3_work(selected_bricks(grids, bricks), frame, rays_from(basis));
 }
 
 /// Cell ranges (n, 6) int64 [lo_x, hi_x, lo_y, hi_y, lo_z, hi_z) of a grid's bricks.
@@ -140,10 +138,9 @@ nb::ndarray<nb::numpy, int64_t> brick_ranges(const GridArrays& grid) {
   return to_numpy(std::move(out), {bricks.size(), 6});
 }
 
-nb::ndarray<nb::numpy, int64_t> footprints(const GridArrays& grid, const nb::dict& frame_dict,
+nb::ndarray<nb::numpy, int64_t> footprints(const GridArrays& grid, const Frame& frame,
                                            const CArray<double, nb::shape<4, 3>>& basis, const std::vector<int64_t>& which) {
   const std::vector<GridBlock> bricks = grid_bricks(grid.block());
-  const Frame frame = frame_from_dict(frame_dict);
   const WorldRays rays = rays_from(basis);
   for (int64_t b : which)
     if (b < 0 || b >= int64_t(bricks.size()))
@@ -171,7 +168,7 @@ void bind_rectilinear(nb::module_& m) {
         nb::arg("basis"), nb::arg("tiles"),
         "Stage 3: samples the listed bricks of each grid (None: all of it) over the listed tiles only.");
   m.def("direct_work", &work, nb::arg("grids"), nb::arg("bricks"), nb::arg("frame"), nb::arg("basis"),
-        nb::keep_alive<0, 1>(), "The listed bricks of each grid (None: all) as stage-3 work for composite(..., works=[...]).");
+        nb::keep_alive<0, 1>(), "The listed bricks of each grid (None: all) as stage-3 work for stage3_composite([...], ...).");
   m.def("grid_brick_ranges", &brick_ranges, nb::arg("grid"), "Cell ranges (n, 6) of the grid's bricks.");
   m.def("brick_footprints", &footprints, nb::arg("grid"), nb::arg("frame"), nb::arg("basis"), nb::arg("bricks"),
         "Screen footprints (n, 7) int64 of the listed bricks, as element_footprints.");

@@ -1,4 +1,4 @@
-// Shared helpers of the thin nanobind layer: array aliases and dict conversions.
+// Shared helpers of the thin nanobind layer: array aliases, tables, cancellation.
 #pragma once
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -19,28 +19,13 @@ namespace nb = nanobind;
 template <class T, class... Shape>
 using CArray = nb::ndarray<const T, nb::c_contig, nb::device::cpu, Shape...>;
 
+void bind_frame(nb::module_& m);
 void bind_store(nb::module_& m);
 void bind_raster(nb::module_& m);
 void bind_composite(nb::module_& m);
 void bind_rectilinear(nb::module_& m);
 void bind_kernel(nb::module_& m);
 void bind_probe(nb::module_& m);
-
-/// Frame from ViewFrame.as_core_dict().
-inline Frame frame_from_dict(const nb::dict& d) {
-  Frame f;
-  f.width = nb::cast<int>(d["width"]);
-  f.height = nb::cast<int>(d["height"]);
-  f.samples = nb::cast<int>(d["samples"]);
-  f.near = nb::cast<double>(d["near"]);
-  f.far = nb::cast<double>(d["far"]);
-  f.dz = nb::cast<double>(d["dz"]);
-  f.perspective = nb::cast<bool>(d["perspective"]);
-  f.tan_half = nb::cast<double>(d["tan_half"]);
-  f.aspect = nb::cast<double>(d["aspect"]);
-  f.parallel_scale = nb::cast<double>(d["parallel_scale"]);
-  return f;
-}
 
 /// A transfer-function table over [domain[0], domain[1]].
 inline Table1D table_from(const float* entries, size_t count, std::pair<double, double> domain, int stride) {
