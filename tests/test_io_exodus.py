@@ -258,7 +258,7 @@ def test_frame_out_of_range_is_a_read_error_with_the_count(row_file, frame):
 def test_field_selection(row_file):
     mesh = hybridvr.load(row_file, field=["T", "stress"])
     assert list(mesh.point_data) == ["T"] and list(mesh.cell_data) == ["stress"]
-    with pytest.raises(FieldError, match=r"row\.exo: field 'rhoo' not found; the file has 'T', 'P', 'rho', 'stress'"):
+    with pytest.raises(FieldError, match=r"row\.exo: field 'rhoo' not found \(did you mean 'rho'\?\); the file has 'T', 'P', 'rho', 'stress'"):
         hybridvr.load(row_file, field="rhoo")
 
 
