@@ -45,7 +45,13 @@ DEFAULT_VTK_PYTHON = Path("/tmp/bench-venv/bin/python")
 
 # The scene: one transfer function for every renderer (DESIGN "Transfer function").
 COLORMAP = "inferno"
-OPACITY = [(0.0, 0.0), (0.25, 0.05), (1.0, 0.9)]
+# The speed issue's scene: opacity 0 at the field's minimum, 0.03 at 25 % of its range,
+# 0.9 at its maximum (fractions of the range, made values per mesh), unit distance 0.04.
+OPACITY_FRACTIONS = [(0.0, 0.0), (0.25, 0.03), (1.0, 0.9)]
+UNIT_DISTANCE = 0.04
+# The inside camera: in the mesh near its -x face, looking along +x with a 60 degree view angle.
+INSIDE_CAMERA = dict(position=(-0.6, 0.05, 0.02), focal_point=(0.4, 0.05, 0.02), view_up=(0.0, 0.0, 1.0),
+                     view_angle=60.0, clipping_range=(0.01, 2.0))
 COLOR_POINTS = 32          # points of the colormap handed to vtkColorTransferFunction
 FIELD = "density"
 SEED, JITTER = 0, 0.3      # demo_tets defaults, recorded in the JSON
@@ -238,7 +244,7 @@ def make_camera(hybridvr, bounds, name):
     if name == "outside":
         return hybridvr.Camera.fit(bounds)  # direction (-1,-1,-1), view_up +z, 30 degrees
     if name == "inside":
-        return hybridvr.Camera.inside(bounds)  # at the centre, looking along +x
+        return hybridvr.Camera(**INSIDE_CAMERA)
     raise SystemExit(f"unknown camera {name!r}: expected outside or inside")
 
 
@@ -248,7 +254,6 @@ def worker_hybridvr(spec):
         limit = int(spec["memory_limit_gb"] * 2**30)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     hybridvr = import_frozen_hybridvr()
-    from hybridvr.transfer import default_unit_distance
 
     out = {"renderer": "hybridvr", "ok": False, "python": sys.executable,
            "hybridvr_version": hybridvr.__version__, "core_build": core_build(),
@@ -259,7 +264,9 @@ def worker_hybridvr(spec):
     mesh = hybridvr.UnstructuredMesh(points, {"tetra": tetra}, point_data={FIELD: density})
     out["load_seconds"] = time.perf_counter() - t0
     out["rss_after_load_mb"] = peak_rss_mb()
-    tf = hybridvr.TransferFunction(colormap=COLORMAP, opacity=OPACITY, unit_distance=None)
+    lo, hi = float(density.min()), float(density.max())
+    opacity = [(lo + f * (hi - lo), a) for f, a in OPACITY_FRACTIONS]
+    tf = hybridvr.TransferFunction(colormap=COLORMAP, opacity=opacity, unit_distance=UNIT_DISTANCE)
     camera = make_camera(hybridvr, mesh.bounds, spec["camera"])
     width, height = spec["size"]
     runs = []
@@ -282,7 +289,6 @@ def worker_hybridvr(spec):
                      "sample_store_peak_bytes": int(s["sample_store_peak_bytes"])})
     best = min(runs, key=lambda r: r["seconds"])
     frame = result.frame
-    lo, hi = float(density.min()), float(density.max())
     # The scene, exactly as hybridvr used it, for the VTK worker.
     colour_values = np.linspace(lo, hi, COLOR_POINTS)
     out["scene"] = {
@@ -290,11 +296,11 @@ def worker_hybridvr(spec):
                    "view_up": camera.view_up.tolist(), "view_angle": float(camera.view_angle)},
         "clipping_range": [float(frame.near), float(frame.far)],
         "size": [width, height],
-        "unit_distance": float(default_unit_distance(mesh.bounds)),
+        "unit_distance": UNIT_DISTANCE,
         "density_range": [lo, hi],
         "colors": [[float(v), *map(float, c)] for v, c in zip(colour_values,
                                                             tf.color(colour_values, (lo, hi)))],
-        "opacity": [list(map(float, p)) for p in OPACITY],
+        "opacity": [list(map(float, p)) for p in opacity],
         "bounds": list(mesh.bounds),
     }
     out.update(best)
@@ -744,7 +750,8 @@ def main(argv=None):
         "frozen_hybridvr": bool(frozen),
         "hybridvr_python_sha": python_sources_sha((frozen / "hybridvr") if frozen
                                                   else Path(hybridvr.__file__).parent),
-        "colormap": COLORMAP, "opacity": OPACITY, "unit_distance": "diagonal/100",
+        "colormap": COLORMAP, "opacity_fractions": OPACITY_FRACTIONS, "unit_distance": UNIT_DISTANCE,
+        "inside_camera": INSIDE_CAMERA,
         "mesh": {"generator": "hybridvr.demo.demo_tets", "seed": SEED, "jitter": JITTER},
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
     }

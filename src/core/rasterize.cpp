@@ -1,4 +1,5 @@
 #include "rasterize.h"
+#include "transparency.h"
 
 #include <algorithm>
 #include <cmath>
@@ -400,12 +401,25 @@ std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame, 
                                       std::vector<Footprint>* deferred_footprints) {
   const int64_t m = mesh.num_cells;
   std::vector<Footprint> fps(m);
+  const bool skip = options.skip_transparent && !options.nearest;
+  const TransparentValues transparent(options.opacity);
+  std::vector<char> is_transparent(skip ? m : 0, 0);
 #pragma omp parallel for schedule(static, 4096)
-  for (int64_t e = 0; e < m; ++e) fps[e] = element_footprint(mesh, frame, e, options.large_element_samples);
+  for (int64_t e = 0; e < m; ++e) {
+    if (skip && transparent.element(mesh, e, options.opacity_channel)) {
+      is_transparent[e] = 1;
+      continue;
+    }
+    fps[e] = element_footprint(mesh, frame, e, options.large_element_samples);
+  }
 
   std::vector<int64_t> small, deferred;
   std::vector<Footprint> small_fps;
   for (int64_t e = 0; e < m; ++e) {
+    if (skip && is_transparent[e]) {
+      ++stats.elements_transparent;
+      continue;
+    }
     switch (fps[e].status) {
       case Footprint::Small: small.push_back(e), small_fps.push_back(fps[e]); break;
       case Footprint::Large:

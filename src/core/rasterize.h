@@ -23,15 +23,20 @@ struct RasterOptions {
   int64_t large_element_samples = 100;
   /// Nearest rule for elements that contain no sample (else they are dropped).
   bool nearest = true;
-  /// Opacity of the opacity channel, used by the nearest-rule arbitrator.
+  /// Opacity of the opacity channel, used by the nearest-rule arbitrator and to skip
+  /// transparent elements.
   Table1D opacity;
   int opacity_channel = 0;
+  /// Leave out elements whose opacity-channel values all map to zero opacity
+  /// (transparency.h); only without the nearest rule, which must see every element.
+  bool skip_transparent = false;
 };
 
 struct RasterStats {
   int64_t elements_sampled = 0;
   int64_t elements_deferred = 0;
   int64_t elements_culled = 0;  // footprint entirely outside the sample grid
+  int64_t elements_transparent = 0;  // every value maps to zero opacity: left out
   int64_t elements_skipped_degenerate = 0;
   int64_t elements_unsupported = 0;  // cell type the core does not know
   int64_t samples_written = 0;       // distinct samples newly filled

@@ -101,7 +101,8 @@ class PieceSampler(abc.ABC):
 
 
 def _count(stats, core_stats, stage):
-    for key in ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled"):
+    for key in ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
+                "elements_transparent"):
         stats[key] += core_stats.get(key, 0)
     stats["samples_" + stage] += core_stats["samples_written"]
     stats["samples_overlapping"] += core_stats.get("overlapping_writes", 0)
@@ -137,7 +138,7 @@ class MeshPiece(PieceSampler):
         s = self.scene
         self.deferred, core_stats, self._deferred_footprints = _core.rasterize_stage1(
             store, self.mesh, s.core_frame, threshold, s.nearest, s.tables.opacity_table,
-            s.tables.opacity_domain, s.opacity_channel, self.first_global_id)
+            s.tables.opacity_domain, s.opacity_channel, self.first_global_id, skip_transparent=True)
         _count(stats, core_stats, "stage1")
 
     def footprints(self):

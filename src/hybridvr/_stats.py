@@ -7,6 +7,7 @@ import numpy as np
 
 #: Counters summed over the ranks (each rank's are in ``stats["ranks"]``).
 SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate", "elements_culled",
+          "elements_transparent",
           "samples_stage1", "samples_stage3", "samples_nearest", "samples_overlapping", "samples_sent",
           "samples_received", "elements_sent", "elements_received", "bytes_sent", "bytes_received",
           "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates", "values_inf")

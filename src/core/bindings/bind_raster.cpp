@@ -61,6 +61,7 @@ nb::dict stats_dict(const RasterStats& s) {
   d["elements_sampled"] = s.elements_sampled;
   d["elements_deferred"] = s.elements_deferred;
   d["elements_culled"] = s.elements_culled;
+  d["elements_transparent"] = s.elements_transparent;
   d["elements_skipped_degenerate"] = s.elements_skipped_degenerate;
   d["elements_unsupported"] = s.elements_unsupported;
   d["samples_written"] = s.samples_written;
@@ -89,9 +90,10 @@ RasterOptions options_from(int64_t large_element_samples, bool nearest, const CA
 
 nb::tuple stage1(SampleStore& store, const MeshArrays& mesh, const Frame& frame, int64_t large_element_samples,
                  bool nearest, const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
-                 int opacity_channel, int64_t first_global_id) {
+                 int opacity_channel, int64_t first_global_id, bool skip_transparent) {
   const MeshView view = mesh.view(first_global_id);
-  const RasterOptions options = options_from(large_element_samples, nearest, opacity_table, opacity_domain, opacity_channel);
+  RasterOptions options = options_from(large_element_samples, nearest, opacity_table, opacity_domain, opacity_channel);
+  options.skip_transparent = skip_transparent;
   RasterStats stats;
   std::vector<Footprint> fps;
   std::vector<int64_t> deferred =
@@ -167,9 +169,11 @@ void bind_raster(nb::module_& m) {
            nb::arg("cell_types"), nb::arg("fields"), nb::arg("per_node"));
   m.def("rasterize_stage1", &stage1, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"),
         nb::arg("large_element_samples"), nb::arg("nearest"), nb::arg("opacity_table"), nb::arg("opacity_domain"),
-        nb::arg("opacity_channel"), nb::arg("first_global_id"),
+        nb::arg("opacity_channel"), nb::arg("first_global_id"), nb::kw_only(), nb::arg("skip_transparent") = false,
         "Stage 1: samples small elements into store; returns (deferred element indices, stats, their "
-        "footprints (n, 7) as element_footprints gives them).");
+        "footprints (n, 7) as element_footprints gives them). With skip_transparent (and not nearest), elements "
+        "whose opacity-channel values all map to zero opacity are neither sampled nor deferred "
+        "(stats['elements_transparent']): the picture is the same bits.");
   m.def("rasterize_stage3", &stage3, nb::arg("store"), nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         nb::arg("tiles"),
         "Stage 3: samples `elements` over the listed tiles only; returns (wrote (n,) uint8 per element, stats).");
