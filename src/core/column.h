@@ -115,23 +115,32 @@ struct OwnershipTet {
 };
 
 /// The faces' orient along the columns of one row h: slope(w) * z + intercept(w), each
-/// affine in ax(w); `scale` bounds the terms of slope (for the conditioning test).
+/// affine in ax(w); `scale` bounds the terms of slope (for the conditioning test). The
+/// crossing of face f, in slice units, is depth(w) = numer / denom with
+/// numer = -intercept - z_first slope and denom = dz slope, also affine in ax(w): one
+/// division per face and column (depth_of(-intercept / slope) would take two).
 struct ColumnRow {
-  double slope0[4], slope_ax[4], intercept0[4], intercept_ax[4], scale0[4], scale_ax[4];
+  double numer0[4], numer_ax[4], denom0[4], denom_ax[4], scale0[4], scale_ax[4];
 
   ColumnRow(const OwnershipTet& tet, const ColumnSpace& space, int h) {
     const double ay = space.ay(h);
     for (int f = 0; f < 4; ++f) {
       const double* n = tet.normal[f];
+      double slope0, slope_ax, intercept0, intercept_ax;
       if (space.perspective) {  // p(z) = z (ax, ay, 1)
-        slope0[f] = n[1] * ay + n[2], slope_ax[f] = n[0];
-        intercept0[f] = tet.offset[f], intercept_ax[f] = 0.0;
+        slope0 = n[1] * ay + n[2], slope_ax = n[0];
+        intercept0 = tet.offset[f], intercept_ax = 0.0;
         scale0[f] = std::fabs(n[1] * ay) + std::fabs(n[2]), scale_ax[f] = std::fabs(n[0]);
       } else {  // p(z) = (ax, ay, z)
-        slope0[f] = n[2], slope_ax[f] = 0.0;
-        intercept0[f] = n[1] * ay + tet.offset[f], intercept_ax[f] = n[0];
+        slope0 = n[2], slope_ax = 0.0;
+        intercept0 = n[1] * ay + tet.offset[f], intercept_ax = n[0];
         scale0[f] = std::fabs(n[0]) + std::fabs(n[1]) + std::fabs(n[2]), scale_ax[f] = 0.0;
       }
+      numer0[f] = -intercept0 - space.z_first * slope0, numer_ax[f] = -intercept_ax - space.z_first * slope_ax;
+      // The sign of denom tells entering from leaving faces: fold `inward` into it.
+      denom0[f] = tet.inward[f] * space.dz * slope0, denom_ax[f] = tet.inward[f] * space.dz * slope_ax;
+      numer0[f] *= tet.inward[f], numer_ax[f] *= tet.inward[f];
+      scale0[f] *= space.dz, scale_ax[f] *= space.dz;
     }
   }
 };
@@ -144,20 +153,18 @@ inline void column_runs(const OwnershipTet& tet, const ColumnSpace& space, const
   constexpr double kSettle = 1e-6;    // slices: closer to a crossing than this is tested exactly
   constexpr double kParallel = 1e-6;  // relative slope below which a face is crossed exactly
   const double ax = space.ax(w), abs_ax = std::fabs(ax);
-  double z_lo = -std::numeric_limits<double>::infinity(), z_hi = -z_lo;
+  double raw_lo = -std::numeric_limits<double>::infinity(), raw_hi = -raw_lo;
   bool exact = false;
   for (int f = 0; f < 4; ++f) {
-    const double slope = row.slope0[f] + row.slope_ax[f] * ax;
-    const double intercept = row.intercept0[f] + row.intercept_ax[f] * ax;
-    if (std::fabs(slope) <= kParallel * (row.scale0[f] + row.scale_ax[f] * abs_ax)) {
-      exact = true;  // nearly parallel to the ray: its crossing is ill-conditioned
-      continue;
-    }
-    const double z_cross = -intercept / slope;
-    if (tet.inward[f] * slope > 0.0) z_lo = std::max(z_lo, z_cross);
-    else z_hi = std::min(z_hi, z_cross);
+    const double denom = row.denom0[f] + row.denom_ax[f] * ax;  // > 0: the ray enters through f
+    const double cross = (row.numer0[f] + row.numer_ax[f] * ax) / denom;
+    // Nearly parallel to the ray: its crossing is ill-conditioned; left out here, the
+    // column's samples are then decided exactly.
+    const bool parallel = std::fabs(denom) <= kParallel * (row.scale0[f] + row.scale_ax[f] * abs_ax);
+    exact |= parallel;
+    raw_lo = !parallel && denom > 0.0 ? std::max(raw_lo, cross) : raw_lo;
+    raw_hi = !parallel && denom < 0.0 ? std::min(raw_hi, cross) : raw_hi;
   }
-  const double raw_lo = space.depth_of(z_lo), raw_hi = space.depth_of(z_hi);
   if (!(raw_lo <= raw_hi + kSettle) || raw_lo > d1 + 1.0 || raw_hi < d0 - 1.0) return;  // misses the column
   // Clamped so the int conversion stays in range; a clamped end lies outside [d0, d1].
   const double d_lo = std::max(d0 - 2.0, raw_lo), d_hi = std::min(d1 + 2.0, raw_hi);
@@ -204,7 +211,15 @@ class ColumnSpans {
 
   /// Screen-space corners (X, Y) of a tetrahedron, and `box`, the columns to stay in.
   ColumnSpans(const double (&X)[4], const double (&Y)[4], const PixelRect& box) : box_(box), bounded_(true) {
-    for (int i = 0; i < 4; ++i) x_[i] = X[i], y_[i] = Y[i];
+    static constexpr int ends[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+    for (int k = 0; k < 6; ++k) {  // per edge once, not per row
+      Edge& e = edges_[k];
+      const int a = ends[k][0], b = ends[k][1];
+      e.xa = X[a], e.xb = X[b], e.ya = Y[a];
+      e.y_lo = std::min(Y[a], Y[b]), e.y_hi = std::max(Y[a], Y[b]);
+      e.along_row = e.y_hi - e.y_lo <= kEps;
+      e.dx_dy = e.along_row ? 0.0 : (X[b] - X[a]) / (Y[b] - Y[a]);
+    }
   }
   /// Every column of `box` (a corner is not in front of the eye: no outline to use).
   explicit ColumnSpans(const PixelRect& box) : box_(box), bounded_(false) {}
@@ -214,17 +229,15 @@ class ColumnSpans {
   void row(int h, int& x0, int& x1) const {
     x0 = box_.x0, x1 = box_.x1;
     if (!bounded_) return;
-    static constexpr int edges[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (const auto& e : edges) {
-      const double ya = y_[e[0]], yb = y_[e[1]], y_lo = std::min(ya, yb), y_hi = std::max(ya, yb);
-      if (h < y_lo - kEps || h > y_hi + kEps) continue;
-      if (y_hi - y_lo <= kEps) {  // an edge along the row: both ends
-        lo = std::min({lo, x_[e[0]], x_[e[1]]}), hi = std::max({hi, x_[e[0]], x_[e[1]]});
+    for (const Edge& e : edges_) {
+      if (h < e.y_lo - kEps || h > e.y_hi + kEps) continue;
+      if (e.along_row) {  // both ends
+        lo = std::min({lo, e.xa, e.xb}), hi = std::max({hi, e.xa, e.xb});
         continue;
       }
-      const double y = std::min(std::max(double(h), y_lo), y_hi);
-      const double x = x_[e[0]] + (y - ya) * (x_[e[1]] - x_[e[0]]) / (yb - ya);
+      const double y = std::min(std::max(double(h), e.y_lo), e.y_hi);
+      const double x = e.xa + (y - e.ya) * e.dx_dy;
       lo = std::min(lo, x), hi = std::max(hi, x);
     }
     if (!(lo <= hi)) {
@@ -236,9 +249,13 @@ class ColumnSpans {
   }
 
  private:
+  struct Edge {
+    double xa, xb, ya, y_lo, y_hi, dx_dy;
+    bool along_row;
+  };
   PixelRect box_;
   bool bounded_;
-  double x_[4] = {}, y_[4] = {};
+  Edge edges_[6] = {};
 };
 
 /// Calls visit(w, h, s_first, s_last) for every run `tet` owns in the columns of `spans`.
