@@ -395,6 +395,27 @@ Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e,
   return fp;
 }
 
+ElementTetList element_tets(const MeshView& mesh, const std::vector<int64_t>& elements, int channel) {
+  ElementTetList out;
+  for (size_t i = 0; i < elements.size(); ++i) {
+    dispatch_cell_type(mesh.cell_types[elements[i]], [&](auto shape) {
+      using Shape = decltype(shape);
+      const LoadedElement<Shape> el(mesh, elements[i]);
+      ElementTets geometry;
+      build_element_tets<Shape>(el.world, el.world_diag, geometry);
+      for (int t = 0; t < geometry.count; ++t) {
+        out.owner.push_back(int64_t(i));
+        for (int v : geometry.tets[t].v) {
+          out.corners.insert(out.corners.end(), el.cam[v], el.cam[v] + 3);
+          out.values.push_back(v == Shape::num_nodes || !el.per_node[channel] ? el.center_value(channel)
+                                                                              : el.nodal[channel][v]);
+        }
+      }
+    });
+  }
+  return out;
+}
+
 std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame, const RasterOptions& options,
                                       SampleStore& store, RasterStats& stats,
                                       std::vector<Footprint>* deferred_footprints) {

@@ -67,6 +67,18 @@ void add_nearest_candidates(const MeshView& mesh, const Frame& frame, const std:
 Footprint element_footprint(const MeshView& mesh, const Frame& frame, int64_t e,
                             int64_t large_element_samples);
 
+/// The tetrahedra the rasterizer slices each of `elements` into (build_element_tets),
+/// for the image partition's probe rays: per tet the position in `elements` of its
+/// element, its four corners in camera space (nodes, or the node average) and the value
+/// of field `channel` there (the node values and their mean, or the cell value). The
+/// signed cones of a strongly warped element are all listed.
+struct ElementTetList {
+  std::vector<int64_t> owner;   // (m,)
+  std::vector<double> corners;  // (m, 4, 3)
+  std::vector<double> values;   // (m, 4)
+};
+ElementTetList element_tets(const MeshView& mesh, const std::vector<int64_t>& elements, int channel);
+
 /// Lattice points (x, y, d) a tetrahedron given directly in screen space covers, with
 /// the ownership rules (slices at integer d). For tests: the paper's worked example.
 std::vector<int32_t> rasterize_screen_tet(const double (&v)[4][3]);

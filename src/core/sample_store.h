@@ -30,6 +30,7 @@ constexpr int kTileSize = 16;     // pixels per tile side
 constexpr int kQuarterSize = kTileSize / 2;  // the image partition's finest unit: a quarter tile
 constexpr int kChunkDepth = 16;   // slices per brick
 constexpr int kBrickSamples = kTileSize * kTileSize * kChunkDepth;
+constexpr int kSampleBytes = sizeof(float);  // bytes of one sample of one channel
 /// Most channels a store holds: two fields, plus the weight total in additive mode.
 constexpr int kMaxStoreChannels = 3;
 
@@ -126,7 +127,7 @@ class SampleStore {
 
  private:
   size_t index(int tile, int chunk) const { return static_cast<size_t>(tile) * chunks_ + chunk; }
-  int64_t brick_bytes() const { return int64_t(kBrickSamples) * channels_ * 4; }
+  int64_t brick_bytes() const { return int64_t(kBrickSamples) * channels_ * kSampleBytes; }
 
   int width_, height_, samples_, channels_;
   bool additive_;

@@ -8,12 +8,14 @@ import os
 
 import numpy as np
 
+from . import _core
 from .errors import InvalidParameterError
 
 _UNITS = {"": 1, "B": 1, "KB": 10**3, "MB": 10**6, "GB": 10**9, "TB": 10**12,
           "KIB": 2**10, "MIB": 2**20, "GIB": 2**30, "TIB": 2**40}
-#: Sample-store bytes per stored sample and channel, counting bricks about half full.
-STORE_BYTES_PER_SAMPLE = 8
+#: Sample-store bytes per stored sample and channel, counting bricks about half full
+#: (a brick holds SAMPLE_BYTES per sample slot and channel: the core's SampleStore).
+STORE_BYTES_PER_SAMPLE = 2 * _core.SAMPLE_BYTES
 
 
 def parse_bytes(value, name):

@@ -22,6 +22,9 @@ from .parallel import partition
 from ._sampled_fields import sampled_fields
 from .points import PointCloud
 
+#: Deferred cells probed a batch (MeshPiece.probe): their tets' corners stay small.
+PROBE_CELLS = 1 << 15
+
 
 class Received(NamedTuple):
     """Deferred items received from another rank (:meth:`PieceSampler.unpack`): the
@@ -194,8 +197,8 @@ class MeshPiece(PieceSampler):
             [_core.raster_work(mesh, frame, np.arange(count, dtype=np.int64)) for _, (mesh, count) in received]
 
     def probe(self, footprints, grid, out):
-        """Probe rays through the deferred cells, cut into tets (in the core: probe.h)."""
-        piece = self.piece
+        """Probe rays through the deferred cells, cut into the tets the rasterizer slices
+        them into (``_core.element_tets``; the cast is the core's probe_tets)."""
         spans, count = grid.ray_spans(footprints)
         hit = np.flatnonzero(count)  # deferred items with a probe ray in their box
         # Millions of elements a rank (10 M tets on 2 ranks): every k-th hit, counted k
@@ -204,27 +207,14 @@ class MeshPiece(PieceSampler):
         step = max(1, len(hit) // (partition.PROBED_ITEMS_PER_RAY * grid.rays_x * grid.rays_y))
         weight = len(hit) / max(1, len(hit[::step]))
         hit = hit[::step]
-        cells = self.deferred[hit]
-        values, per_node = self.fields[self.scene.opacity_channel]
-        values = np.asarray(values, dtype=np.float64)
-        camera = np.ascontiguousarray(self.camera_points.T)  # (3, points)
-        types = piece.cell_types[cells]
-        if np.all(types == 10):  # only tets: four nodes each (the piece may hold other cells too)
-            groups = [(piece.connectivity[piece.offsets[cells][:, None] + np.arange(4)], hit)]
-        else:
-            groups = []
-            starts = piece.offsets[cells]
-            for code, splits in partition.TET_SPLITS.items():
-                which = np.flatnonzero(types == code)
-                if len(which):
-                    local = np.asarray(splits, dtype=np.int64)
-                    nodes = piece.connectivity[starts[which][:, None, None] + local[None]].reshape(-1, 4)
-                    groups.append((nodes, np.repeat(hit[which], len(local))))  # owner: index into deferred
-        for nodes, owner in groups:
-            nodes = nodes.T  # (4, m)
-            node_values = values[nodes] if per_node else values[self.deferred[owner]][None]
-            partition.cast_tets([c[nodes] for c in camera], node_values, spans[:, owner], count[owner], grid, out,
-                                weight)
+        channel = self.scene.opacity_channel
+        per_node = self.fields[channel][1]
+        for first in range(0, len(hit), PROBE_CELLS):  # bounds the tets' memory (12 a hexahedron)
+            cells = hit[first:first + PROBE_CELLS]
+            tet_cell, corners, values = _core.element_tets(self.mesh, self.deferred[cells], channel)
+            owner = cells[tet_cell]  # index into deferred
+            partition.cast_tets(corners.transpose(2, 1, 0), values.T if per_node else values[:, :1].T,
+                                spans[:, owner], count[owner], grid, out, weight)
 
     def add_nearest_candidates(self, store, elements):
         s = self.scene
@@ -400,21 +390,10 @@ class KernelPiece(PieceSampler):
 
     def probe(self, footprints, grid, out):
         """Probe rays through the deferred kernel spheres (radius floored as the core
-        floors it), which overlap: chords, values and miss probabilities."""
+        floors it: ``_core.kernel_radii``), which overlap: chords, values and miss probabilities."""
         items = self.deferred
-        f = self.scene.frame
         centers = self.centers[items]
-        min_radius = self.scene.kernel["min_radius"]
-        if min_radius >= 0:
-            floor = np.full(len(items), min_radius)
-        elif f.perspective:  # as the core's kernel_min_radius: 1.5 sample spacings at the centre's depth
-            z = np.maximum(centers[:, 2], f.near)
-            corner = np.sqrt(1.0 + f.tan_half**2 * (1.0 + f.aspect**2))
-            inv_cos = np.minimum(corner, np.linalg.norm(np.column_stack([centers[:, :2], z]), axis=1) / z)
-            floor = 1.5 * np.maximum(2.0 * z * f.tan_half / f.height, f.dz * inv_cos)
-        else:
-            floor = np.full(len(items), 1.5 * max(2.0 * f.parallel_scale / f.height, f.dz))
-        radii = np.maximum(self.radii[items], floor)
+        radii = _core.kernel_radii(self.points, self.scene.core_frame, items, self.scene.kernel["min_radius"])
         values = np.asarray(self.values[self.scene.opacity_channel], dtype=np.float64)[items]
         for item, ray in grid.pairs(*grid.ray_spans(footprints)):
             c, r = centers[item], radii[item]

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _core
 from ._memory import STORE_BYTES_PER_SAMPLE
+from .parallel import partition
 from .parallel.comm import message_bytes
 
 
@@ -157,8 +158,6 @@ class RankFrame:
         """This rank's share of the image partition's inputs: adds its deferred items'
         probe-ray slice counts and optical depths (hybridvr.parallel.partition.ProbeGrid)
         into `out`, and returns its stage-1 samples per image unit (num_units,)."""
-        from .parallel import partition
-
         self.unit_samples = self.store.tile_sample_counts(self.units.size)
         partition.probe_items(self.sampler, self.scene, self.footprints, grid, out)
         return self.unit_samples
@@ -205,18 +204,7 @@ class RankFrame:
         element, unit = self.footprint_units
         if not len(element):
             return {}
-        owner = owner_of_unit[unit].astype(np.int64)
-        # An item's pairs are contiguous (footprint_tiles). Most items lie in one rank's
-        # units: their (owner, item) pairs are already unique; only the others are sorted.
-        starts = np.flatnonzero(np.r_[True, element[1:] != element[:-1]])
-        lo, hi = np.minimum.reduceat(owner, starts), np.maximum.reduceat(owner, starts)
-        items = element[starts]
-        single = (lo == hi) & (lo != self.rank)
-        spread = np.repeat(lo != hi, np.diff(np.r_[starts, len(element)]))
-        n = max(len(self.deferred), 1)
-        keys = np.unique(owner[spread] * n + element[spread])  # (owner, item) of items on several ranks
-        owners = np.concatenate([lo[single], keys // n])
-        elements = np.concatenate([items[single], keys % n])
+        elements, owners = partition.item_labels(element, owner_of_unit[unit])
         keep = owners != self.rank
         owners, elements = owners[keep], elements[keep]
         # Group by owner; each group in increasing item order (the packets' order).

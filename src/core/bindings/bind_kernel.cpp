@@ -144,6 +144,18 @@ nb::ndarray<nb::numpy, int64_t> footprints(const KernelArrays& points, const nb:
   });
 }
 
+nb::ndarray<nb::numpy, double> radii(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
+                                     double min_radius) {
+  const KernelPoints view = points.view();
+  const Frame frame = frame_from_dict(frame_dict);
+  check_min_radius(min_radius);
+  const std::vector<int64_t> list = checked_items(items, view, "kernel_radii");
+  std::vector<double> out(list.size());
+  for (size_t k = 0; k < list.size(); ++k) out[k] = kernel_radius(view, list[k], frame, min_radius);
+  const size_t n = out.size();
+  return to_numpy(std::move(out), {n});
+}
+
 double weight_at_zero(const std::string& kernel, double epsilon) {
   const KernelOptions o = options_from(kernel, epsilon, 0.0, 0);
   return kernel_weight(o.weight, 0.0, o.epsilon);
@@ -170,6 +182,9 @@ void bind_kernel(nb::module_& m) {
         "Points `items` as stage-3 work for composite(..., works=[...]).");
   m.def("kernel_footprints", &footprints, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("min_radius"),
         "Screen footprints (n, 7) int64 of the points' kernel spheres: x0, x1, y0, y1, d0, d1, lattice points.");
+  m.def("kernel_radii", &radii, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("min_radius"),
+        "Kernel radii (n,) float64 of the points `items` as the sampler uses them: the radius, floored at "
+        "min_radius (< 0: kernel_min_radius, 1.5 sample spacings at the point's depth).");
   m.def("kernel_weight_at_zero", &weight_at_zero, nb::arg("kernel"), nb::arg("epsilon"),
         "w(0) of a weight function (the boundary fade is relative to it).");
 }

@@ -157,6 +157,18 @@ nb::ndarray<nb::numpy, int64_t> footprints(const MeshArrays& mesh, const nb::dic
   });
 }
 
+nb::tuple element_tets_of(const MeshArrays& mesh, const Int64s& elements, int channel) {
+  const MeshView view = mesh.view(0);
+  if (channel < 0 || channel >= view.num_channels)
+    throw std::invalid_argument("element_tets: channel " + std::to_string(channel) + ", expected 0 <= channel < " +
+                                std::to_string(view.num_channels));
+  const std::vector<int64_t> list = checked_elements(elements, view, "element_tets");
+  ElementTetList tets = element_tets(view, list, channel);
+  const size_t m = tets.owner.size();
+  return nb::make_tuple(to_numpy(std::move(tets.owner), {m}), to_numpy(std::move(tets.corners), {m, 4, 3}),
+                        to_numpy(std::move(tets.values), {m, 4}));
+}
+
 int orient3d_sign(const CArray<double, nb::shape<4, 3>>& points) {
   const double* p = points.data();
   return exact::orient3d_sign(p, p + 3, p + 6, p + 9, tet_volume6(p, p + 3, p + 6, p + 9));
@@ -186,6 +198,9 @@ void bind_raster(nb::module_& m) {
         "Adds nearest-rule candidates for `elements` (elements that contain no sample).");
   m.def("element_footprints", &footprints, nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         "Screen footprints (n, 7) int64: x0, x1, y0, y1, d0, d1 (inclusive lattice ranges) and lattice points.");
+  m.def("element_tets", &element_tets_of, nb::arg("mesh"), nb::arg("elements"), nb::arg("channel"),
+        "The tets the rasterizer cuts `elements` into: (owner (m,) int64 position in elements, corners (m, 4, 3) "
+        "camera space, values (m, 4) of field `channel` at the corners).");
   m.def("orient3d_sign", &orient3d_sign, nb::arg("points"),
         "Exact sign of (b - a) . ((c - a) x (d - a)) for points (4, 3) = a, b, c, d (test hook).");
   m.def("rasterize_screen_tet", &screen_tet, nb::arg("vertices"),

@@ -136,6 +136,7 @@ void bind_store(nb::module_& m) {
   m.attr("TILE_SIZE") = kTileSize;
   m.attr("QUARTER_SIZE") = kQuarterSize;
   m.attr("CHUNK_DEPTH") = kChunkDepth;
+  m.attr("SAMPLE_BYTES") = kSampleBytes;
 }
 
 }  // namespace hybridvr::bindings

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 
+from .. import _core
 from .data import load_file
 
 
@@ -37,8 +38,8 @@ def memory_estimate(data, width, height, samples, sampler="auto"):
     """An upper bound of the bytes a serial render of `data` needs, as a dict of parts.
 
     ``store``: the sample store of stage 1 if every brick of the frame is allocated
-    (width x height x samples, each rounded up to the 16-sample bricks, x channels x 4
-    bytes: one channel per field, plus the weight total for the kernel sampler);
+    (width x height x samples, each rounded up to the 16 x 16 x 16-sample bricks, x
+    channels x ``_core.SAMPLE_BYTES`` (a float32): one channel per field, plus the weight total for the kernel sampler);
     ``data``: the data set's arrays; ``copies``: what the renderer derives from them
     (the field's values as float64, and the hexahedra of a rasterized grid).
     """
@@ -51,10 +52,11 @@ def memory_estimate(data, width, height, samples, sampler="auto"):
     sampler = AUTO_SAMPLER[type(data)] if sampler == "auto" else sampler
     channels = 1 + (sampler == "kernel")
 
-    def up(n):
-        return -(-n // 16) * 16
+    def up(n, size):
+        return -(-n // size) * size
 
-    store = up(width) * up(height) * up(samples) * channels * 4
+    tile, depth = _core.TILE_SIZE, _core.CHUNK_DEPTH
+    store = up(width, tile) * up(height, tile) * up(samples, depth) * channels * _core.SAMPLE_BYTES
     data_bytes = sum(int(a.nbytes) for a in _arrays(data))
     hexahedra = isinstance(data, CurvilinearGrid) or (isinstance(data, RectilinearGrid) and sampler != "direct")
     values = data.num_cells if not data.point_data and getattr(data, "cell_data", None) else data.num_points
@@ -119,7 +121,7 @@ def _memory_lines(report):
     m, (w, h, s) = report["memory"], report["size"]
     return [
         f"sample store, all bricks: {w} x {h} x {s} x {m['channels']} "
-        f"channel{'s' * (m['channels'] > 1)} x 4 B = {_bytes(m['store'])}",
+        f"channel{'s' * (m['channels'] > 1)} x {_core.SAMPLE_BYTES} B = {_bytes(m['store'])}",
         f"data arrays: {_bytes(m['data'])}",
         f"renderer's copies (float64 field values{'; the grid as hexahedra' if m['hexahedra'] else ''}): "
         f"{_bytes(m['copies'])}",

@@ -40,16 +40,6 @@ MAX_PROBE_SPACING = 16  # pixels between probe rays, at most (one tile)
 PROBED_ITEMS_PER_RAY = 64  # a rank with more elements than this per probe ray probes every k-th
 BATCH = 1 << 20  # (item, probe ray) pairs per numpy batch
 
-# Tets of each cell type (VTK node order), for the probes: the rasterizer samples the
-# cells themselves; these tets cover the same volume (up to non-planar faces).
-TET_SPLITS = {
-    10: ((0, 1, 2, 3),),
-    12: ((0, 1, 3, 4), (1, 2, 3, 6), (1, 4, 5, 6), (3, 4, 6, 7), (1, 3, 4, 6)),
-    13: ((0, 1, 2, 3), (1, 2, 3, 4), (2, 3, 4, 5)),
-    14: ((0, 1, 2, 4), (0, 2, 3, 4)),
-}
-
-
 # ----------------------------------------------------------------------------- probes
 
 class ProbeGrid:
@@ -390,18 +380,34 @@ def best_parts(part_of_tile, own_samples_per_tile, parts, element_tiles=None):
     value = np.bincount(part_of_tile, weights=np.asarray(own_samples_per_tile, dtype=np.float64).ravel(),
                         minlength=parts)
     if element_tiles is not None and len(element_tiles[0]):
-        # Count each (item, part) once. An item's pairs are contiguous (footprint_tiles);
-        # most items lie in one part, only those on a boundary need sorting.
         element, tile = element_tiles
-        part = part_of_tile[tile]
-        starts = np.flatnonzero(np.r_[True, element[1:] != element[:-1]])
-        lo, hi = np.minimum.reduceat(part, starts), np.maximum.reduceat(part, starts)
-        count = np.bincount(lo[lo == hi], minlength=parts)
-        spread = np.repeat(lo != hi, np.diff(np.r_[starts, len(element)]))
-        pairs = np.unique(element[spread].astype(np.int64) * parts + part[spread])
-        value = value + ELEMENT_SAMPLES * (count + np.bincount(pairs % parts, minlength=parts))
+        _, part = item_labels(element, part_of_tile[tile])  # each (item, part) once
+        value = value + ELEMENT_SAMPLES * np.bincount(part, minlength=parts)
     order = np.argsort(-value, kind="stable")[:TOP_PARTS]
     return [(int(p), float(value[p])) for p in order if value[p] > 0]
+
+
+def item_labels(element, label):
+    """The distinct (item, label) pairs of (item, unit) pairs given as `element` and the
+    `label` (a rank or a part) of each pair's unit, each item's pairs contiguous (as
+    footprint_tiles gives them): (items, labels) int64. Most items lie under one label:
+    their pairs are found with one reduceat, and only the others are sorted.
+
+    Examples
+    --------
+    >>> [a.tolist() for a in item_labels(np.array([0, 0, 1, 1, 1, 2]), np.array([3, 3, 1, 2, 1, 0]))]
+    [[0, 2, 1, 1], [3, 0, 1, 2]]
+    """
+    element, label = np.asarray(element, dtype=np.int64), np.asarray(label, dtype=np.int64)
+    if not len(element):
+        return element, label
+    starts = np.flatnonzero(np.r_[True, element[1:] != element[:-1]])
+    lo, hi = np.minimum.reduceat(label, starts), np.maximum.reduceat(label, starts)
+    single = lo == hi
+    spread = np.repeat(~single, np.diff(np.r_[starts, len(element)]))
+    n = int(element.max()) + 1
+    keys = np.unique(label[spread] * n + element[spread])  # (label, item) of items under several labels
+    return np.concatenate([element[starts][single], keys % n]), np.concatenate([lo[single], keys // n])
 
 
 def relabel_parts(reports, parts):
