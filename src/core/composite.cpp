@@ -27,15 +27,9 @@ void TileCompositor::begin(int tile, unsigned quarters) {
       if (!on_image) continue;
       const double cos_theta = frame_.cos_theta(w, h);
       rays_.exponent[p] = float(frame_.dz / cos_theta / o_.unit_distance);
-      int last = frame_.samples;
-      if (o_.background_depth) {
-        const double depth = o_.background_depth[int64_t(h) * frame_.width + w];
-        // Sample s lies at distance z_s / cos(theta) along the ray; keep those in front.
-        if (depth != std::numeric_limits<double>::infinity()) {
-          last = 0;
-          while (last < frame_.samples && frame_.slice_z(last) / cos_theta < depth) ++last;
-        }
-      }
+      const int last = o_.background_depth
+                           ? frame_.slices_before(o_.background_depth[int64_t(h) * frame_.width + w], cos_theta)
+                           : frame_.samples;
       rays_.ray_end[p] = last;
       active_ += last > 0;
     }

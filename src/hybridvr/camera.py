@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hybridvr import _core
 from hybridvr.errors import InvalidCameraError, InvalidParameterError
 
 __all__ = ["Camera", "ViewFrame"]
@@ -529,16 +530,20 @@ class ViewFrame:
         half_height = self.tan_half if self.perspective else self.parallel_scale
         return half_height * self.aspect, half_height
 
-    def _normalized(self, w, h):
-        """Pixel indices to image coordinates in [-1, 1], y up."""
-        return (2.0 * (np.asarray(w, dtype=np.float64) + 0.5) / self.width - 1.0,
-                1.0 - 2.0 * (np.asarray(h, dtype=np.float64) + 0.5) / self.height)
+    def _pixel_rays(self, w, h):
+        """The camera-space rays of pixels (w, h) (broadcast together), as the core
+        samples them (``_core.pixel_rays``): (x0, y0, dx, dy, cos_theta), the ray from
+        (x0, y0, 0) along (dx, dy, 1)."""
+        w, h = np.broadcast_arrays(np.asarray(w, dtype=np.float64), np.asarray(h, dtype=np.float64))
+        rays = _core.pixel_rays(self.as_core_dict(), np.ascontiguousarray(w.ravel()), np.ascontiguousarray(h.ravel()))
+        return [a.reshape(w.shape) for a in rays]
 
     def _pixel_offsets(self):
-        """Per-pixel (x, y) offsets, ``(1, width)`` and ``(height, 1)``, scaled by half extents."""
-        xn, yn = self._normalized(np.arange(self.width), np.arange(self.height))
-        half_width, half_height = self._half_extents()
-        return (xn * half_width)[np.newaxis, :], (yn * half_height)[:, np.newaxis]
+        """Per-pixel (x, y) offsets, ``(1, width)`` and ``(height, 1)``: per unit depth
+        (perspective) or in world units (parallel)."""
+        x0, _, dx, _, _ = self._pixel_rays(np.arange(self.width), 0)
+        _, y0, _, dy, _ = self._pixel_rays(0, np.arange(self.height))
+        return (x0 + dx)[np.newaxis, :], (y0 + dy)[:, np.newaxis]  # one of each pair is 0
 
     def world_to_camera(self, points):
         """World points ``(..., 3)`` to camera coordinates ``(..., 3)``."""
@@ -604,19 +609,14 @@ class ViewFrame:
         """Cosine between each pixel's ray and `forward`, ``(height, width)``."""
         if not self.perspective:
             return np.ones((self.height, self.width))
-        # Closed form of dot(direction, forward): in camera coordinates the
-        # unnormalized direction is (x, y, 1).
-        x, y = self._pixel_offsets()
-        return 1.0 / np.sqrt(1.0 + x**2 + y**2)
+        return self._pixel_rays(np.arange(self.width)[np.newaxis, :], np.arange(self.height)[:, np.newaxis])[4]
 
     def sample_camera_points(self, w, h, s):
         """Camera coordinates ``(..., 3)`` of samples ``(w, h, s)``, broadcast together."""
         w, h, s = np.broadcast_arrays(w, h, s)
-        xn, yn = self._normalized(w, h)
+        x0, y0, dx, dy, _ = self._pixel_rays(w, h)
         z = self.near + (np.asarray(s, dtype=np.float64) + 0.5) * self.dz
-        half_width, half_height = self._half_extents()
-        scale = z if self.perspective else 1.0
-        return np.stack([xn * half_width * scale, yn * half_height * scale, z], axis=-1)
+        return np.stack([x0 + dx * z, y0 + dy * z, z], axis=-1)
 
     def sample_points(self, w, h, s):
         """World positions ``(..., 3)`` of samples ``(w, h, s)``, broadcast together."""

@@ -1,6 +1,9 @@
 // Probe rays of the image partition (see probe.h).
 #include <stdexcept>
 
+#include <nanobind/stl/pair.h>
+
+#include "classify.h"
 #include "common.h"
 #include "probe.h"
 
@@ -8,7 +11,6 @@ namespace hybridvr::bindings {
 
 namespace {
 
-using Doubles = CArray<double, nb::ndim<1>>;
 using Out = nb::ndarray<double, nb::ndim<1>, nb::c_contig, nb::device::cpu>;
 
 void probe(const CArray<double, nb::shape<3, 4, -1>>& xyz, const CArray<double, nb::ndim<2>>& values,
@@ -39,6 +41,17 @@ void probe(const CArray<double, nb::shape<3, 4, -1>>& xyz, const CArray<double, 
              tau_out.data());
 }
 
+nb::ndarray<nb::numpy, double> optical_depth_table(const CArray<float, nb::ndim<1>>& opacity_table,
+                                                   std::pair<double, double> opacity_domain) {
+  if (opacity_table.shape(0) == 0) throw std::invalid_argument("optical_depth_table: the opacity table is empty");
+  static const float no_color[3] = {0.0f, 0.0f, 0.0f};
+  const ClassifyTables tables(table_from(no_color, 3, {0.0, 1.0}, 3),
+                              table_from(opacity_table.data(), opacity_table.size(), opacity_domain, 1));
+  std::vector<double> out(tables.optical_depth.begin(), tables.optical_depth.end() - 1);  // less the repeated entry
+  const size_t n = out.size();
+  return to_numpy(std::move(out), {n});
+}
+
 }  // namespace
 
 void bind_probe(nb::module_& m) {
@@ -50,6 +63,9 @@ void bind_probe(nb::module_& m) {
         "Adds the probe rays' slices and optical depths through tets (xyz (3, 4, m) camera space; values (4, m) "
         "node or (1, m) cell values; spans (4, m) first column, columns, first row, rows of probe rays) into "
         "slices_out and tau_out (rays x bins), times weight (hybridvr.parallel.partition.ProbeGrid).");
+  m.def("optical_depth_table", &optical_depth_table, nb::arg("opacity_table"), nb::arg("opacity_domain"),
+        "The compositor's optical depth per unit distance, -ln(1 - a), of each opacity table entry (n,) float64 "
+        "(computed in float, as ClassifyTables does; inf where a = 1).");
 }
 
 }  // namespace hybridvr::bindings

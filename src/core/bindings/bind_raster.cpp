@@ -19,10 +19,6 @@ namespace hybridvr::bindings {
 
 namespace {
 
-using Points = CArray<double, nb::shape<-1, 3>>;
-using Int64s = CArray<int64_t, nb::ndim<1>>;
-using Doubles = CArray<double, nb::ndim<1>>;
-
 /// The arrays of one mesh piece as Python hands them over (already validated there).
 struct MeshArrays {
   Points camera_points, world_points;

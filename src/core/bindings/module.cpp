@@ -19,4 +19,5 @@ NB_MODULE(_core, m) {
   hybridvr::bindings::bind_rectilinear(m);
   hybridvr::bindings::bind_kernel(m);
   hybridvr::bindings::bind_probe(m);
+  hybridvr::bindings::bind_frame(m);
 }

@@ -39,6 +39,7 @@ PROBE_RAYS_PER_PART = 32  # at least this many per part
 MAX_PROBE_SPACING = 16  # pixels between probe rays, at most (one tile)
 PROBED_ITEMS_PER_RAY = 64  # a rank with more elements than this per probe ray probes every k-th
 BATCH = 1 << 20  # (item, probe ray) pairs per numpy batch
+OPAQUE_DEPTH = -np.log(1e-7)  # optical depth the probes give an opaque entry (a = 1 - 1e-7)
 
 # ----------------------------------------------------------------------------- probes
 
@@ -84,28 +85,20 @@ class ProbeGrid:
         unit_y, unit_x = self.py // unit, self.px // unit
         self.tile_of_ray = (unit_y[:, None] * units_x + unit_x[None, :]).ravel()
         self.num_tiles = units_x * -(-h // unit)
-        # Camera-space ray of each probe: position (x0, y0, 0) + z (dx, dy, 1).
-        xn = 2.0 * (self.px + 0.5) / w - 1.0
-        yn = 1.0 - 2.0 * (self.py + 0.5) / h
-        half_h = frame.tan_half if frame.perspective else frame.parallel_scale
-        half_w = half_h * frame.aspect
-        gx, gy = np.meshgrid(xn * half_w, yn * half_h)
-        if frame.perspective:
-            self.dx, self.dy = gx.ravel(), gy.ravel()
-            self.x0 = self.y0 = np.zeros(self.dx.size)
-        else:
-            self.x0, self.y0 = gx.ravel(), gy.ravel()
-            self.dx = self.dy = np.zeros(self.x0.size)
+        # Camera-space ray of each probe, from (x0, y0, 0) along (dx, dy, 1), and the
+        # slices in front of background geometry: the core's, as stage 3 samples them.
+        core_frame = frame.as_core_dict()
+        w = np.tile(self.px, self.rays_y).astype(np.float64)
+        h = np.repeat(self.py, self.rays_x).astype(np.float64)
+        self.x0, self.y0, self.dx, self.dy, cos_theta = _core.pixel_rays(core_frame, w, h)
         self.perspective = bool(frame.perspective)
-        self.secant = np.sqrt(1.0 + self.dx**2 + self.dy**2)  # ray length per unit depth
-        # Last slice (exclusive) each probe ray may sample: background geometry ends it.
-        self.end_slice = np.full(self.dx.size, frame.samples, dtype=np.int64)
-        if background_depth is not None:
-            distance = background_depth[self.py[:, None], self.px[None, :]].ravel()
-            with np.errstate(invalid="ignore", over="ignore"):
-                limit = np.ceil((distance / self.secant - frame.near) / frame.dz - 0.5)
-            self.end_slice = np.clip(np.nan_to_num(limit, nan=frame.samples, posinf=frame.samples),
-                                     0, frame.samples).astype(np.int64)
+        self.secant = 1.0 / cos_theta  # ray length per unit depth
+        # Last slice (exclusive) each probe ray may sample.
+        if background_depth is None:
+            self.end_slice = np.full(w.size, frame.samples, dtype=np.int64)
+        else:
+            distance = np.asarray(background_depth, dtype=np.float64)[self.py[:, None], self.px[None, :]].ravel()
+            self.end_slice = _core.slices_before(core_frame, w, h, distance)
 
     def ray_spans(self, footprints):
         """(first x, count x, first y, count y) of the probe rays whose pixel lies in each
@@ -171,11 +164,13 @@ class ProbeGrid:
             out[2] += np.bincount(cell, weights=-np.log(np.maximum(1.0 - slices / length, 1e-6)), minlength=self.size)
 
     def set_opacity(self, tables, opacity_channel, unit_distance):
-        """Optical depth per unit distance, -ln(1 - a), of the opacity transfer function."""
-        table = np.asarray(tables.opacity_table, dtype=np.float64)
+        """Optical depth per unit distance, -ln(1 - a), of the opacity transfer function:
+        the compositor's table (``_core.optical_depth_table``), an opaque entry's
+        infinite depth capped at OPAQUE_DEPTH (the probes add depths up)."""
+        kappa = _core.optical_depth_table(tables.opacity_table, tables.opacity_domain)
         lo, hi = tables.opacity_domain
-        self._kappa_x = np.linspace(lo, hi, len(table))
-        self._kappa = -np.log1p(-np.minimum(table, 1.0 - 1e-7))
+        self._kappa_x = np.linspace(lo, hi, len(kappa))
+        self._kappa = np.minimum(kappa, OPAQUE_DEPTH)
         self.unit_distance = float(unit_distance)
         self.opacity_channel = opacity_channel
 
