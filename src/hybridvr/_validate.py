@@ -19,6 +19,20 @@ def _fmt_index(index):
     return str(index) if not isinstance(index, tuple) else ", ".join(str(i) for i in index)
 
 
+def check_all(ok, array, name, complaint, value=float):
+    """Raises InvalidMeshError at the first entry of `array` where `ok` is False:
+    "name[index] = entry, complaint" (the error's value: value(entry))."""
+    if not ok.all():
+        index = _first_bad(~ok)
+        raise InvalidMeshError(f"{name}[{_fmt_index(index)}] = {array[index]}, {complaint}",
+                               array=name, index=index, value=value(array[index]))
+
+
+def finite_points(array, name="points"):
+    """Raises InvalidMeshError at the first coordinate of `array` that is not finite."""
+    check_all(np.isfinite(array), array, name, "expected a finite coordinate")
+
+
 def real_array(value, name, *, error=InvalidMeshError):
     """`value` as a numeric numpy array (no copy when it already is one)."""
     try:
@@ -40,12 +54,7 @@ def points_array(value, name="points"):
     if array.shape[0] == 0:
         raise InvalidMeshError(f"{name}: no points", array=name)
     array = np.ascontiguousarray(array, dtype=np.float64)
-    bad = ~np.isfinite(array)
-    if bad.any():
-        index = _first_bad(bad)
-        raise InvalidMeshError(
-            f"{name}[{_fmt_index(index)}] = {array[index]}, expected a finite coordinate",
-            array=name, index=index, value=float(array[index]))
+    finite_points(array, name)
     return array
 
 
@@ -61,12 +70,7 @@ def index_array(value, name, *, num_points, width=None):
     if width is not None and (array.ndim != 2 or array.shape[1] != width):
         raise InvalidMeshError(f"{name}: shape {array.shape}, expected (M, {width})", array=name, value=array.shape)
     array = np.ascontiguousarray(array, dtype=np.int64)
-    bad = (array < 0) | (array >= num_points)
-    if bad.any():
-        index = _first_bad(bad)
-        raise InvalidMeshError(
-            f"{name}[{_fmt_index(index)}] = {array[index]}, but there are only {num_points} points",
-            array=name, index=index, value=int(array[index]))
+    check_all((array >= 0) & (array < num_points), array, name, f"but there are only {num_points} points", int)
     return array
 
 

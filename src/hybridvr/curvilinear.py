@@ -35,11 +35,7 @@ def _grid_points(value):
         raise InvalidMeshError(f"points: shape {array.shape}, expected (ni, nj, nk, 3) with ni, nj, nk >= 2",
                                array="points", value=array.shape)
     array = np.ascontiguousarray(array, dtype=np.float64)
-    bad = ~np.isfinite(array)
-    if bad.any():
-        index = _validate._first_bad(bad)
-        raise InvalidMeshError(f"points[{_validate._fmt_index(index)}] = {array[index]}, expected a finite coordinate",
-                               array="points", index=index, value=float(array[index]))
+    _validate.finite_points(array)
     return array
 
 

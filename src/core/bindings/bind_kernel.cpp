@@ -87,13 +87,9 @@ std::vector<int64_t> checked_items(const Int64s& items, const KernelPoints& poin
 }
 
 nb::dict stats_dict(const KernelStats& s) {
-  nb::dict d;
-  d["samples_written"] = s.samples_written;
-  d["kernel_updates"] = s.kernel_updates;
-  d["elements_sampled"] = s.elements_sampled;
-  d["elements_deferred"] = s.elements_deferred;
-  d["elements_culled"] = s.elements_culled;
-  return d;
+  return counters({{"samples_written", s.samples_written}, {"kernel_updates", s.kernel_updates},
+                   {"elements_sampled", s.elements_sampled}, {"elements_deferred", s.elements_deferred},
+                   {"elements_culled", s.elements_culled}});
 }
 
 nb::tuple stage1(SampleStore& store, const KernelArrays& points, const nb::dict& frame_dict, const std::string& kernel,

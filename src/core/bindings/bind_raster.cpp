@@ -53,16 +53,11 @@ struct MeshArrays {
 };
 
 nb::dict stats_dict(const RasterStats& s) {
-  nb::dict d;
-  d["elements_sampled"] = s.elements_sampled;
-  d["elements_deferred"] = s.elements_deferred;
-  d["elements_culled"] = s.elements_culled;
-  d["elements_skipped_degenerate"] = s.elements_skipped_degenerate;
-  d["elements_unsupported"] = s.elements_unsupported;
-  d["samples_written"] = s.samples_written;
-  d["overlapping_writes"] = s.overlapping_writes;
-  d["nearest_candidates"] = s.nearest_candidates;
-  return d;
+  return counters({{"elements_sampled", s.elements_sampled}, {"elements_deferred", s.elements_deferred},
+                   {"elements_culled", s.elements_culled},
+                   {"elements_skipped_degenerate", s.elements_skipped_degenerate},
+                   {"elements_unsupported", s.elements_unsupported}, {"samples_written", s.samples_written},
+                   {"overlapping_writes", s.overlapping_writes}, {"nearest_candidates", s.nearest_candidates}});
 }
 
 std::vector<int64_t> checked_elements(const Int64s& elements, const MeshView& view, const char* where) {

@@ -65,12 +65,8 @@ WorldRays rays_from(const CArray<double, nb::shape<4, 3>>& basis) {
 }
 
 nb::dict stats_dict(const DirectStats& s) {
-  nb::dict d;
-  d["elements_sampled"] = s.bricks_sampled;
-  d["elements_deferred"] = s.bricks_deferred;
-  d["elements_culled"] = s.bricks_culled;
-  d["samples_written"] = s.samples_written;
-  return d;
+  return counters({{"elements_sampled", s.bricks_sampled}, {"elements_deferred", s.bricks_deferred},
+                   {"elements_culled", s.bricks_culled}, {"samples_written", s.samples_written}});
 }
 
 /// The bricks of `grids`: every brick of each grid when `bricks[i]` is None, else the listed ones.

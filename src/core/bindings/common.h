@@ -5,6 +5,8 @@
 
 #include <csignal>
 #include <cstdint>
+#include <initializer_list>
+#include <utility>
 #include <vector>
 
 #include "cancel.h"
@@ -44,6 +46,13 @@ inline Frame frame_from_dict(const nb::dict& d) {
   f.aspect = nb::cast<double>(d["aspect"]);
   f.parallel_scale = nb::cast<double>(d["parallel_scale"]);
   return f;
+}
+
+/// A dict of a core call's named counters (its stats), in the order given.
+inline nb::dict counters(std::initializer_list<std::pair<const char*, int64_t>> named) {
+  nb::dict d;
+  for (const auto& [name, value] : named) d[name] = value;
+  return d;
 }
 
 /// A transfer-function table over [domain[0], domain[1]].

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from .. import errors
 from .data import _default_field, _demo_data, _log_fields, crop, load_file
-from .options import ORBIT_DEGREES_PER_FRAME, PATH_FRAMES, _parse
+from .options import ORBIT_DEGREES_PER_FRAME, PATH_FRAMES, _parse, read_text_file
 from .transfer_function import _Ranges, _transfer_function
 from .view import DEMO_ZOOM, _camera
 
@@ -29,12 +29,7 @@ def _several_ranks():
 def _read_path_file(path):
     """(key frames, frames or None, interpolation or None) of a --path JSON file."""
     where = f"--path {path}"
-    try:
-        text = Path(path).read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise errors.ReadError(f"{where}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise errors.ReadError(f"{where}: cannot read the path file ({exc})") from None
+    text = read_text_file(path, f"{where}: no such file", f"{where}: cannot read the path file")
     try:
         document = json.loads(text)
     except json.JSONDecodeError as exc:

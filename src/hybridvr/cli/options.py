@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 from .. import errors
 
@@ -249,3 +250,15 @@ def _parse(key, value, where):
 
 def _option(key):
     return "--" + key.replace("_", "-")
+
+
+def read_text_file(path, missing, unreadable):
+    """The UTF-8 text of a file the command line names (a scene or a camera path): a
+    missing file raises ReadError(`missing`), an unreadable one ReadError(`unreadable`
+    followed by the reason in parentheses)."""
+    try:
+        return Path(path).read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise errors.ReadError(missing) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise errors.ReadError(f"{unreadable} ({exc})") from None

@@ -7,7 +7,7 @@ import difflib
 from pathlib import Path
 
 from .. import errors
-from .options import COMMAND_DEFAULTS, DEFAULTS, _option, _parse
+from .options import COMMAND_DEFAULTS, DEFAULTS, _option, _parse, read_text_file
 from .transfer_function import _preset_source
 
 #: Scene-file keys whose relative paths are relative to the scene file's folder.
@@ -26,12 +26,7 @@ def _read_scene(path, keys):
                 f"--scene {path}: reading TOML scene files on Python < 3.11 needs the tomli package, "
                 "which is not installed; install it with: pip install tomli") from None
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise errors.ReadError(f"{path}: no such file (--scene)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise errors.ReadError(f"{path}: cannot read the scene file ({exc})") from None
+    text = read_text_file(path, f"{path}: no such file (--scene)", f"{path}: cannot read the scene file")
     try:
         scene = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
