@@ -23,7 +23,7 @@ import hybridvr
 from hybridvr import io as hio
 from hybridvr.curvilinear import CurvilinearGrid
 from hybridvr.errors import FieldError, InvalidParameterError, MissingDependencyError, ReadError
-from hybridvr.io import vtkfiles, vtkobjects
+from hybridvr.io import vtkfiles, vtkobjects, vtkshares
 from hybridvr.io.pieces import load_pieces
 from hybridvr.parallel import SimulatedComm
 from hybridvr.points import PointCloud
@@ -578,7 +578,7 @@ def test_pieces_balanced_by_cell_counts(tmp_path):
     assert [p.num_cells for p in pieces] == [36, 60]
     assert [p.dims for p in pieces] == [(4, 5, 4), (6, 5, 4)]
     assert np.array_equal(hybridvr.render(pieces, comm=SimulatedComm(2), **KW).rgba, image(want))
-    assert vtkfiles.balanced_runs([10, 1, 1, 1, 1, 10], 3) == [(0, 1), (1, 5), (5, 6)]
+    assert vtkshares.balanced_runs([10, 1, 1, 1, 1, 10], 3) == [(0, 1), (1, 5), (5, 6)]
 
 
 def test_fewer_pieces_than_ranks_reads_on_rank_0(tmp_path):
@@ -829,7 +829,7 @@ def test_formats_table_names_the_vtk_extra():
     assert hio.format_of("a.VTMB").name == "vtm" and hio.FORMATS["pvd"].options == ("frame",)
 
 
-@pytest.mark.parametrize("module", [vtkobjects, vtkfiles])
+@pytest.mark.parametrize("module", [vtkobjects, vtkfiles, vtkshares])
 def test_examples(module):
     failures, attempted = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert failures == 0 and attempted > 0

@@ -5,6 +5,10 @@ zoom and dolly).  :meth:`Camera.frame` turns it, for one data set and image size
 into a frozen :class:`ViewFrame` whose *screen coordinates* put sample ``(w, h, s)``
 (pixel column ``w``, row ``h`` counted from the top, depth slice ``s``) at the
 integer point ``(w, h, s)``.
+
+One concept in one module (over 600 lines): the view, the camera a user moves and the
+frame it fixes for a render. The per-pixel ray formulas are the core's
+(``_core.pixel_rays``, src/core/frame.h), which samples and composites with them.
 """
 
 from __future__ import annotations

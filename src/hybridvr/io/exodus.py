@@ -41,6 +41,9 @@ element rows of its cell range (``UnstructuredMesh.split``'s ranges, which may s
 blocks) and the nodes those rows use (read in runs of nearby node numbers), so
 the pieces equal ``read_exodus(path).split(size)``. :func:`exodus_contents` describes a
 file (blocks, variables, time steps) without reading its arrays, for ``hybridvr info``.
+
+One concept in one module (over 600 lines): the Exodus II layout, which the whole read,
+the per-rank read and the contents listing all walk.
 """
 
 from __future__ import annotations

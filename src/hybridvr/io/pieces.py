@@ -9,7 +9,7 @@
   element blocks) and the nodes they use.
 - Multi-piece VTK files (``.pvtu``, ``.pvti``, ``.pvtr``, ``.pvts``, ``.vtm``, ``.pvd``)
   give each rank a contiguous run of their piece files, which it alone opens
-  (:func:`hybridvr.io.vtkfiles.read_rank_pieces`); these shares are not
+  (:func:`hybridvr.io.vtkshares.read_rank_pieces`); these shares are not
   ``data.split(size)``'s pieces, but they cover the cells once, so the picture is the same.
 - Every other format is a single file read by the root rank, split there in the data's
   own order (``data.split(size)``) and sent piece by piece, so no other rank ever holds
@@ -27,7 +27,8 @@ from .. import npz
 from ..parallel import as_comm
 from ..parallel.comm import message_bytes
 from . import FORMATS, format_of, load
-from .vtkfiles import PIECE_FORMATS, read_rank_pieces
+from .vtkfiles import PIECE_FORMATS
+from .vtkshares import read_rank_pieces
 
 #: Formats whose readers map the file instead of reading it.
 MAPPED = ("npy", "raw")

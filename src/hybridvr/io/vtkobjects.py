@@ -18,6 +18,9 @@ The rules (the same for objects in memory and for the VTK XML files of
   fields (its cells, lines or triangles, are not volumes).
 - Composite objects (``vtkMultiBlockDataSet``, ``vtkPartitionedDataSet`` ...) are
   flattened and their blocks merged by :func:`merge`.
+
+One concept in one module (over 600 lines): these conversion rules, which the objects
+in memory and the XML files share.
 - Ghosts: cells whose ``vtkGhostType`` is not 0, and cells with a hidden point
   (``vtkGhostType`` bit 2), are never sampled. A structured data set whose ghost
   cells form boundary layers (the pieces of a partitioned file) is cropped to the
