@@ -57,13 +57,13 @@ if(HYBRIDVR_NOSTRIP)
 endif()
 nanobind_add_module(_core NB_STATIC NOMINSIZE ${HYBRIDVR_STRIP}
   src/core/bindings/module.cpp
+  src/core/bindings/bind_frame.cpp
   src/core/bindings/bind_raster.cpp
   src/core/bindings/bind_store.cpp
   src/core/bindings/bind_composite.cpp
   src/core/bindings/bind_rectilinear.cpp
   src/core/bindings/bind_kernel.cpp
   src/core/bindings/bind_probe.cpp
-  src/core/bindings/bind_frame.cpp
 )
 target_link_libraries(_core PRIVATE hybridvr_core)
 install(TARGETS _core LIBRARY DESTINATION hybridvr)

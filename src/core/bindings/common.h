@@ -24,13 +24,13 @@ using Points = CArray<double, nb::shape<-1, 3>>;
 using Int64s = CArray<int64_t, nb::ndim<1>>;
 using Doubles = CArray<double, nb::ndim<1>>;
 
+void bind_frame(nb::module_& m);
 void bind_store(nb::module_& m);
 void bind_raster(nb::module_& m);
 void bind_composite(nb::module_& m);
 void bind_rectilinear(nb::module_& m);
 void bind_kernel(nb::module_& m);
 void bind_probe(nb::module_& m);
-void bind_frame(nb::module_& m);
 
 /// Frame from ViewFrame.as_core_dict().
 inline Frame frame_from_dict(const nb::dict& d) {

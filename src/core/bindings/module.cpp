@@ -13,11 +13,11 @@ NB_MODULE(_core, m) {
         "(callable from any thread).");
   m.def("clear_cancel_request", []() { hybridvr::clear_cancel_request(); },
         "Withdraws a request_cancel() that no core call has seen yet.");
+  hybridvr::bindings::bind_frame(m);
   hybridvr::bindings::bind_store(m);
   hybridvr::bindings::bind_raster(m);
   hybridvr::bindings::bind_composite(m);
   hybridvr::bindings::bind_rectilinear(m);
   hybridvr::bindings::bind_kernel(m);
   hybridvr::bindings::bind_probe(m);
-  hybridvr::bindings::bind_frame(m);
 }
