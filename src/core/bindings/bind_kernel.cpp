@@ -125,34 +125,24 @@ std::unique_ptr<Stage3Work> work(const KernelArrays& points, const nb::dict& fra
   return kernel_stage3_work(view, frame_from_dict(frame_dict), options, checked_items(items, view, "kernel_work"));
 }
 
-/// The checked arguments of a per-item query of the points' kernel spheres.
-struct SphereQuery {
-  KernelPoints view;
-  Frame frame;
-  std::vector<int64_t> list;
-  double min_radius;
-
-  SphereQuery(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items, double radius_floor,
-              const char* where)
-      : view(points.view()), frame(frame_from_dict(frame_dict)), min_radius(radius_floor) {
-    check_min_radius(min_radius);
-    list = checked_items(items, view, where);
-  }
-};
-
 nb::ndarray<nb::numpy, int64_t> footprints(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
                                            double min_radius) {
-  const SphereQuery q(points, frame_dict, items, min_radius, "kernel_footprints");
-  return footprint_rows(q.list.size(), [&](int64_t k) {
-    return kernel_footprint(q.view, q.list[k], q.frame, q.min_radius, std::numeric_limits<int64_t>::max());
+  const KernelPoints view = points.view();
+  const Frame frame = frame_from_dict(frame_dict);
+  check_min_radius(min_radius);
+  const std::vector<int64_t> list = checked_items(items, view, "kernel_footprints");
+  return footprint_rows(list.size(), [&](int64_t k) {
+    return kernel_footprint(view, list[k], frame, min_radius, std::numeric_limits<int64_t>::max());
   });
 }
 
 nb::ndarray<nb::numpy, double> radii(const KernelArrays& points, const nb::dict& frame_dict, const Int64s& items,
                                      double min_radius) {
-  const SphereQuery q(points, frame_dict, items, min_radius, "kernel_radii");
-  std::vector<double> out(q.list.size());
-  for (size_t k = 0; k < q.list.size(); ++k) out[k] = kernel_radius(q.view, q.list[k], q.frame, q.min_radius);
+  check_min_radius(min_radius);
+  const Frame frame = frame_from_dict(frame_dict);
+  const KernelPoints view = points.view();
+  std::vector<double> out;
+  for (int64_t i : checked_items(items, view, "kernel_radii")) out.push_back(kernel_radius(view, i, frame, min_radius));
   const size_t n = out.size();
   return to_numpy(std::move(out), {n});
 }

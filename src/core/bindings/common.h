@@ -48,13 +48,6 @@ inline Frame frame_from_dict(const nb::dict& d) {
   return f;
 }
 
-/// A dict of a core call's named counters (its stats), in the order given.
-inline nb::dict counters(std::initializer_list<std::pair<const char*, int64_t>> named) {
-  nb::dict d;
-  for (const auto& [name, value] : named) d[name] = value;
-  return d;
-}
-
 /// A transfer-function table over [domain[0], domain[1]].
 inline Table1D table_from(const float* entries, size_t count, std::pair<double, double> domain, int stride) {
   return Table1D(entries, int(count / stride), stride, domain.first, domain.second);
@@ -103,6 +96,13 @@ inline std::vector<Footprint> footprints_from_rows(const int64_t* rows, size_t n
                        r[6] > 0 ? Footprint::Large : Footprint::Culled};
   }
   return out;
+}
+
+/// A dict of a core call's named counters (its stats), in the order given.
+inline nb::dict counters(std::initializer_list<std::pair<const char*, int64_t>> named) {
+  nb::dict d;
+  for (const auto& [name, value] : named) d[name] = value;
+  return d;
 }
 
 /// Wraps a std::vector in a numpy array that owns it.
