@@ -40,7 +40,18 @@ from ._vtkxml import check_sizes
 from .vtkobjects import (GHOST, LowerDimensional, StructuredPatch, convert, crop_ghosts, merge, patch_data,
                          structured_patch)
 
-__all__ = ["read_vtk", "VTK_FORMATS", "PIECE_FORMATS"]
+__all__ = ["read_vtk", "read_rank_pieces", "balanced_runs", "VTK_FORMATS", "PIECE_FORMATS"]
+
+
+def __getattr__(name):
+    """read_rank_pieces and balanced_runs live in :mod:`hybridvr.io.vtkshares` (which
+    imports this module) and stay importable from here."""
+    if name in ("read_rank_pieces", "balanced_runs"):
+        from . import vtkshares
+
+        return getattr(vtkshares, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 #: format name -> the <VTKFile type=...> its files have
 XML_TYPES = {"vti": "ImageData", "vtr": "RectilinearGrid", "vts": "StructuredGrid", "vtp": "PolyData",
