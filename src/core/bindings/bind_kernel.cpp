@@ -18,10 +18,6 @@ namespace hybridvr::bindings {
 
 namespace {
 
-using Points = CArray<double, nb::shape<-1, 3>>;
-using Int64s = CArray<int64_t, nb::ndim<1>>;
-using Doubles = CArray<double, nb::ndim<1>>;
-
 /// The arrays of one set of kernel points as Python hands them over (Python validated
 /// the values; this re-checks what would crash).
 struct KernelArrays {
@@ -91,13 +87,9 @@ std::vector<int64_t> checked_items(const Int64s& items, const KernelPoints& poin
 }
 
 nb::dict stats_dict(const KernelStats& s) {
-  nb::dict d;
-  d["samples_written"] = s.samples_written;
-  d["kernel_updates"] = s.kernel_updates;
-  d["elements_sampled"] = s.elements_sampled;
-  d["elements_deferred"] = s.elements_deferred;
-  d["elements_culled"] = s.elements_culled;
-  return d;
+  return counters({{"samples_written", s.samples_written}, {"kernel_updates", s.kernel_updates},
+                   {"elements_sampled", s.elements_sampled}, {"elements_deferred", s.elements_deferred},
+                   {"elements_culled", s.elements_culled}});
 }
 
 nb::tuple stage1(SampleStore& store, const KernelArrays& points, const Frame& frame, const std::string& kernel,
@@ -141,6 +133,16 @@ nb::ndarray<nb::numpy, int64_t> footprints(const KernelArrays& points, const Fra
   });
 }
 
+nb::ndarray<nb::numpy, double> radii(const KernelArrays& points, const Frame& frame, const Int64s& items,
+                                     double min_radius) {
+  check_min_radius(min_radius);
+  const KernelPoints view = points.view();
+  std::vector<double> out;
+  for (int64_t i : checked_items(items, view, "kernel_radii")) out.push_back(kernel_radius(view, i, frame, min_radius));
+  const size_t n = out.size();
+  return to_numpy(std::move(out), {n});
+}
+
 double weight_at_zero(const std::string& kernel, double epsilon) {
   const KernelOptions o = options_from(kernel, epsilon, 0.0, 0);
   return kernel_weight(o.weight, 0.0, o.epsilon);
@@ -167,6 +169,9 @@ void bind_kernel(nb::module_& m) {
         "Points `items` as stage-3 work for stage3_composite([...], ...).");
   m.def("kernel_footprints", &footprints, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("min_radius"),
         "Screen footprints (n, 7) int64 of the points' kernel spheres: x0, x1, y0, y1, d0, d1, lattice points.");
+  m.def("kernel_radii", &radii, nb::arg("points"), nb::arg("frame"), nb::arg("items"), nb::arg("min_radius"),
+        "Kernel radii (n,) float64 of the points `items` as the sampler uses them: the radius, floored at "
+        "min_radius (< 0: kernel_min_radius, 1.5 sample spacings at the point's depth).");
   m.def("kernel_weight_at_zero", &weight_at_zero, nb::arg("kernel"), nb::arg("epsilon"),
         "w(0) of a weight function (the boundary fade is relative to it).");
 }

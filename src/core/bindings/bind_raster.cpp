@@ -19,10 +19,6 @@ namespace hybridvr::bindings {
 
 namespace {
 
-using Points = CArray<double, nb::shape<-1, 3>>;
-using Int64s = CArray<int64_t, nb::ndim<1>>;
-using Doubles = CArray<double, nb::ndim<1>>;
-
 /// The arrays of one mesh piece as Python hands them over (already validated there).
 struct MeshArrays {
   Points camera_points, world_points;
@@ -57,17 +53,11 @@ struct MeshArrays {
 };
 
 nb::dict stats_dict(const RasterStats& s) {
-  nb::dict d;
-  d["elements_sampled"] = s.elements_sampled;
-  d["elements_deferred"] = s.elements_deferred;
-  d["elements_culled"] = s.elements_culled;
-  d["elements_transparent"] = s.elements_transparent;
-  d["elements_skipped_degenerate"] = s.elements_skipped_degenerate;
-  d["elements_unsupported"] = s.elements_unsupported;
-  d["samples_written"] = s.samples_written;
-  d["overlapping_writes"] = s.overlapping_writes;
-  d["nearest_candidates"] = s.nearest_candidates;
-  return d;
+  return counters({{"elements_sampled", s.elements_sampled}, {"elements_deferred", s.elements_deferred},
+                   {"elements_culled", s.elements_culled}, {"elements_transparent", s.elements_transparent},
+                   {"elements_skipped_degenerate", s.elements_skipped_degenerate},
+                   {"elements_unsupported", s.elements_unsupported}, {"samples_written", s.samples_written},
+                   {"overlapping_writes", s.overlapping_writes}, {"nearest_candidates", s.nearest_candidates}});
 }
 
 std::vector<int64_t> checked_elements(const Int64s& elements, const MeshView& view, const char* where) {
@@ -155,6 +145,18 @@ nb::ndarray<nb::numpy, int64_t> footprints(const MeshArrays& mesh, const Frame& 
   });
 }
 
+nb::tuple element_tets_of(const MeshArrays& mesh, const Int64s& elements, int channel) {
+  const MeshView view = mesh.view(0);
+  if (channel < 0 || channel >= view.num_channels)
+    throw std::invalid_argument("element_tets: channel " + std::to_string(channel) + ", expected 0 <= channel < " +
+                                std::to_string(view.num_channels));
+  const std::vector<int64_t> list = checked_elements(elements, view, "element_tets");
+  ElementTetList tets = element_tets(view, list, channel);
+  const size_t m = tets.owner.size();
+  return nb::make_tuple(to_numpy(std::move(tets.owner), {m}), to_numpy(std::move(tets.corners), {m, 4, 3}),
+                        to_numpy(std::move(tets.values), {m, 4}));
+}
+
 int orient3d_sign(const CArray<double, nb::shape<4, 3>>& points) {
   const double* p = points.data();
   return exact::orient3d_sign(p, p + 3, p + 6, p + 9, tet_volume6(p, p + 3, p + 6, p + 9));
@@ -186,6 +188,9 @@ void bind_raster(nb::module_& m) {
         "Adds nearest-rule candidates for `elements` (elements that contain no sample).");
   m.def("element_footprints", &footprints, nb::arg("mesh"), nb::arg("frame"), nb::arg("elements"),
         "Screen footprints (n, 7) int64: x0, x1, y0, y1, d0, d1 (inclusive lattice ranges) and lattice points.");
+  m.def("element_tets", &element_tets_of, nb::arg("mesh"), nb::arg("elements"), nb::arg("channel"),
+        "The tets the rasterizer cuts `elements` into: (owner (m,) int64 position in elements, corners (m, 4, 3) "
+        "camera space, values (m, 4) of field `channel` at the corners).");
   m.def("orient3d_sign", &orient3d_sign, nb::arg("points"),
         "Exact sign of (b - a) . ((c - a) x (d - a)) for points (4, 3) = a, b, c, d (test hook).");
   m.def("rasterize_screen_tet", &screen_tet, nb::arg("vertices"),

@@ -5,6 +5,8 @@
 
 #include <csignal>
 #include <cstdint>
+#include <initializer_list>
+#include <utility>
 #include <vector>
 
 #include "cancel.h"
@@ -18,6 +20,9 @@ namespace nb = nanobind;
 
 template <class T, class... Shape>
 using CArray = nb::ndarray<const T, nb::c_contig, nb::device::cpu, Shape...>;
+using Points = CArray<double, nb::shape<-1, 3>>;
+using Int64s = CArray<int64_t, nb::ndim<1>>;
+using Doubles = CArray<double, nb::ndim<1>>;
 
 void bind_frame(nb::module_& m);
 void bind_store(nb::module_& m);
@@ -75,6 +80,13 @@ inline std::vector<Footprint> footprints_from_rows(const int64_t* rows, size_t n
                        r[6] > 0 ? Footprint::Large : Footprint::Culled};
   }
   return out;
+}
+
+/// A dict of a core call's named counters (its stats), in the order given.
+inline nb::dict counters(std::initializer_list<std::pair<const char*, int64_t>> named) {
+  nb::dict d;
+  for (const auto& [name, value] : named) d[name] = value;
+  return d;
 }
 
 /// Wraps a std::vector in a numpy array that owns it.

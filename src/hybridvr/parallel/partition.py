@@ -39,16 +39,7 @@ PROBE_RAYS_PER_PART = 32  # at least this many per part
 MAX_PROBE_SPACING = 16  # pixels between probe rays, at most (one tile)
 PROBED_ITEMS_PER_RAY = 64  # a rank with more elements than this per probe ray probes every k-th
 BATCH = 1 << 20  # (item, probe ray) pairs per numpy batch
-
-# Tets of each cell type (VTK node order), for the probes: the rasterizer samples the
-# cells themselves; these tets cover the same volume (up to non-planar faces).
-TET_SPLITS = {
-    10: ((0, 1, 2, 3),),
-    12: ((0, 1, 3, 4), (1, 2, 3, 6), (1, 4, 5, 6), (3, 4, 6, 7), (1, 3, 4, 6)),
-    13: ((0, 1, 2, 3), (1, 2, 3, 4), (2, 3, 4, 5)),
-    14: ((0, 1, 2, 4), (0, 2, 3, 4)),
-}
-
+OPAQUE_DEPTH = -np.log(1e-7)  # optical depth the probes give an opaque entry (a = 1 - 1e-7)
 
 # ----------------------------------------------------------------------------- probes
 
@@ -94,28 +85,20 @@ class ProbeGrid:
         unit_y, unit_x = self.py // unit, self.px // unit
         self.tile_of_ray = (unit_y[:, None] * units_x + unit_x[None, :]).ravel()
         self.num_tiles = units_x * -(-h // unit)
-        # Camera-space ray of each probe: position (x0, y0, 0) + z (dx, dy, 1).
-        xn = 2.0 * (self.px + 0.5) / w - 1.0
-        yn = 1.0 - 2.0 * (self.py + 0.5) / h
-        half_h = frame.tan_half if frame.perspective else frame.parallel_scale
-        half_w = half_h * frame.aspect
-        gx, gy = np.meshgrid(xn * half_w, yn * half_h)
-        if frame.perspective:
-            self.dx, self.dy = gx.ravel(), gy.ravel()
-            self.x0 = self.y0 = np.zeros(self.dx.size)
-        else:
-            self.x0, self.y0 = gx.ravel(), gy.ravel()
-            self.dx = self.dy = np.zeros(self.x0.size)
+        # Camera-space ray of each probe, from (x0, y0, 0) along (dx, dy, 1), and the
+        # slices in front of background geometry: the core's, as stage 3 samples them.
+        core_frame = frame.core
+        w = np.tile(self.px, self.rays_y).astype(np.float64)
+        h = np.repeat(self.py, self.rays_x).astype(np.float64)
+        self.x0, self.y0, self.dx, self.dy, cos_theta = _core.pixel_rays(core_frame, w, h)
         self.perspective = bool(frame.perspective)
-        self.secant = np.sqrt(1.0 + self.dx**2 + self.dy**2)  # ray length per unit depth
-        # Last slice (exclusive) each probe ray may sample: background geometry ends it.
-        self.end_slice = np.full(self.dx.size, frame.samples, dtype=np.int64)
-        if background_depth is not None:
-            distance = background_depth[self.py[:, None], self.px[None, :]].ravel()
-            with np.errstate(invalid="ignore", over="ignore"):
-                limit = np.ceil((distance / self.secant - frame.near) / frame.dz - 0.5)
-            self.end_slice = np.clip(np.nan_to_num(limit, nan=frame.samples, posinf=frame.samples),
-                                     0, frame.samples).astype(np.int64)
+        self.secant = 1.0 / cos_theta  # ray length per unit depth
+        # Last slice (exclusive) each probe ray may sample.
+        if background_depth is None:
+            self.end_slice = np.full(w.size, frame.samples, dtype=np.int64)
+        else:
+            distance = np.asarray(background_depth, dtype=np.float64)[self.py[:, None], self.px[None, :]].ravel()
+            self.end_slice = _core.slices_before(core_frame, w, h, distance)
 
     def ray_spans(self, footprints):
         """(first x, count x, first y, count y) of the probe rays whose pixel lies in each
@@ -181,11 +164,13 @@ class ProbeGrid:
             out[2] += np.bincount(cell, weights=-np.log(np.maximum(1.0 - slices / length, 1e-6)), minlength=self.size)
 
     def set_opacity(self, tables, opacity_channel, unit_distance):
-        """Optical depth per unit distance, -ln(1 - a), of the opacity transfer function."""
-        table = np.asarray(tables.opacity_table, dtype=np.float64)
+        """Optical depth per unit distance, -ln(1 - a), of the opacity transfer function:
+        the compositor's table (``_core.optical_depth_table``), an opaque entry's
+        infinite depth capped at OPAQUE_DEPTH (the probes add depths up)."""
+        kappa = _core.optical_depth_table(tables.opacity_table, tables.opacity_domain)
         lo, hi = tables.opacity_domain
-        self._kappa_x = np.linspace(lo, hi, len(table))
-        self._kappa = -np.log1p(-np.minimum(table, 1.0 - 1e-7))
+        self._kappa_x = np.linspace(lo, hi, len(kappa))
+        self._kappa = np.minimum(kappa, OPAQUE_DEPTH)
         self.unit_distance = float(unit_distance)
         self.opacity_channel = opacity_channel
 
@@ -390,18 +375,34 @@ def best_parts(part_of_tile, own_samples_per_tile, parts, element_tiles=None):
     value = np.bincount(part_of_tile, weights=np.asarray(own_samples_per_tile, dtype=np.float64).ravel(),
                         minlength=parts)
     if element_tiles is not None and len(element_tiles[0]):
-        # Count each (item, part) once. An item's pairs are contiguous (footprint_tiles);
-        # most items lie in one part, only those on a boundary need sorting.
         element, tile = element_tiles
-        part = part_of_tile[tile]
-        starts = np.flatnonzero(np.r_[True, element[1:] != element[:-1]])
-        lo, hi = np.minimum.reduceat(part, starts), np.maximum.reduceat(part, starts)
-        count = np.bincount(lo[lo == hi], minlength=parts)
-        spread = np.repeat(lo != hi, np.diff(np.r_[starts, len(element)]))
-        pairs = np.unique(element[spread].astype(np.int64) * parts + part[spread])
-        value = value + ELEMENT_SAMPLES * (count + np.bincount(pairs % parts, minlength=parts))
+        _, part = item_labels(element, part_of_tile[tile])  # each (item, part) once
+        value = value + ELEMENT_SAMPLES * np.bincount(part, minlength=parts)
     order = np.argsort(-value, kind="stable")[:TOP_PARTS]
     return [(int(p), float(value[p])) for p in order if value[p] > 0]
+
+
+def item_labels(element, label):
+    """The distinct (item, label) pairs of (item, unit) pairs given as `element` and the
+    `label` (a rank or a part) of each pair's unit, each item's pairs contiguous (as
+    footprint_tiles gives them): (items, labels) int64. Most items lie under one label:
+    their pairs are found with one reduceat, and only the others are sorted.
+
+    Examples
+    --------
+    >>> [a.tolist() for a in item_labels(np.array([0, 0, 1, 1, 1, 2]), np.array([3, 3, 1, 2, 1, 0]))]
+    [[0, 2, 1, 1], [3, 0, 1, 2]]
+    """
+    element, label = np.asarray(element, dtype=np.int64), np.asarray(label, dtype=np.int64)
+    if not len(element):
+        return element, label
+    starts = np.flatnonzero(np.r_[True, element[1:] != element[:-1]])
+    lo, hi = np.minimum.reduceat(label, starts), np.maximum.reduceat(label, starts)
+    single = lo == hi
+    spread = np.repeat(~single, np.diff(np.r_[starts, len(element)]))
+    n = int(element.max()) + 1
+    keys = np.unique(label[spread] * n + element[spread])  # (label, item) of items under several labels
+    return np.concatenate([element[starts][single], keys % n]), np.concatenate([lo[single], keys // n])
 
 
 def relabel_parts(reports, parts):
