@@ -8,6 +8,11 @@
 
 namespace hybridvr {
 
+/// Below this many items a footprint loop runs on the calling thread: starting a parallel
+/// region costs more than the loop (a rank of a many-rank job receives many small
+/// packets; on a busy machine a region can wait a scheduler time slice for its threads).
+constexpr int64_t kParallelFootprints = 2048;
+
 /// Inclusive rectangle of pixel indices.
 struct PixelRect {
   int x0, x1, y0, y1;

@@ -134,7 +134,7 @@ void footprints_of(const KernelPoints& points, const std::vector<int64_t>* items
                    std::vector<double>& radii) {
   const int64_t n = items ? int64_t(items->size()) : points.n;
   fps.resize(n), radii.resize(n);
-#pragma omp parallel for schedule(static, 4096)
+#pragma omp parallel for schedule(static, 4096) if (n > kParallelFootprints)
   for (int64_t k = 0; k < n; ++k) {
     const int64_t i = items ? (*items)[k] : k;
     radii[k] = kernel_radius(points, i, frame, min_radius);

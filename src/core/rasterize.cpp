@@ -354,7 +354,7 @@ class RasterWork : public Stage3Work {
       return;
     }
     footprints.resize(elements_.size());
-#pragma omp parallel for schedule(static, 256)
+#pragma omp parallel for schedule(static, 256) if (int64_t(elements_.size()) > kParallelFootprints)
     for (int64_t i = 0; i < int64_t(elements_.size()); ++i)
       footprints[i] = element_footprint(mesh_, frame_, elements_[i], std::numeric_limits<int64_t>::max());
   }
@@ -404,14 +404,16 @@ std::vector<int64_t> rasterize_stage1(const MeshView& mesh, const Frame& frame, 
   const bool skip = options.skip_transparent && !options.nearest;
   const TransparentValues transparent(options.opacity);
   std::vector<char> is_transparent(skip ? m : 0, 0);
-#pragma omp parallel for schedule(static, 4096)
+#pragma omp parallel for schedule(static, 4096) if (m > kParallelFootprints)
   for (int64_t e = 0; e < m; ++e) {
+    if (cancel_requested()) continue;  // Ctrl-C or a newer viewer event: the caller raises
     if (skip && transparent.element(mesh, e, options.opacity_channel)) {
       is_transparent[e] = 1;
       continue;
     }
     fps[e] = element_footprint(mesh, frame, e, options.large_element_samples);
   }
+  if (cancel_requested()) return {};
 
   std::vector<int64_t> small, deferred;
   std::vector<Footprint> small_fps;
@@ -463,7 +465,7 @@ void add_nearest_candidates(const MeshView& mesh, const Frame& frame, const std:
 std::vector<uint8_t> rasterize_stage3(const MeshView& mesh, const Frame& frame, const std::vector<int64_t>& elements,
                                       const std::vector<int32_t>& own_tiles, SampleStore& store, RasterStats& stats) {
   std::vector<Footprint> fps(elements.size());
-#pragma omp parallel for schedule(static, 256)
+#pragma omp parallel for schedule(static, 256) if (int64_t(elements.size()) > kParallelFootprints)
   for (int64_t i = 0; i < int64_t(elements.size()); ++i)
     fps[i] = element_footprint(mesh, frame, elements[i], std::numeric_limits<int64_t>::max());
   const std::vector<char> mask = own_tile_mask(own_tiles, store.num_tiles());

@@ -176,15 +176,26 @@ class RankFrame:
         return self.unit_samples
 
     # --- stage 2: the exchange -----------------------------------------------------------
-    def outgoing(self, owner_of_unit, size):
+    def outgoing(self, owner_of_unit, size, units_of=None):
         """Messages to every rank: the samples of its image units, and the deferred
-        items whose screen box overlaps its units."""
+        items whose screen box overlaps its units. `units_of` (tiles_of_ranks of
+        `owner_of_unit`) can be given when several ranks share it.
+
+        Only the ranks this one holds samples for, or sends items to, are visited: the
+        work is proportional to what is sent, not to the number of ranks (under the
+        nearest rule, whose candidates are not binned by unit here, every rank is)."""
         messages = [None] * size
         self.sent_elements = self._elements_by_owner(owner_of_unit) if size > 1 else {}
-        units_of = tiles_of_ranks(owner_of_unit, size)
+        units_of = tiles_of_ranks(owner_of_unit, size) if units_of is None else units_of
         own_tiles, _ = self.units.tiles_with_masks(units_of[self.rank])
+        if self.store.num_candidates:
+            destinations = range(size)
+        else:
+            held = np.flatnonzero(self.store.tile_sample_counts(self.units.size))
+            destinations = np.union1d(owner_of_unit[held], np.fromiter(self.sent_elements, np.int64)).astype(int)
         shared_tiles = []
-        for q, units in enumerate(units_of):
+        for q in destinations:
+            units = units_of[q]
             if q == self.rank or len(units) == 0:
                 continue
             tiles, masks = self.units.tiles_with_masks(units)
@@ -326,7 +337,8 @@ class RankFrame:
 def exchange(comm, ranks, owner_of_unit):
     """Stage 2 for the RankFrames `ranks` this process plays: every rank sends the
     samples of other ranks' image units and the deferred items overlapping them."""
-    inboxes = comm.alltoallv([rank.outgoing(owner_of_unit, comm.size) for rank in ranks])
+    units_of = tiles_of_ranks(owner_of_unit, comm.size)  # once for all the ranks played here
+    inboxes = comm.alltoallv([rank.outgoing(owner_of_unit, comm.size, units_of) for rank in ranks])
     for rank, inbox in zip(ranks, inboxes):
         rank.incoming(inbox)
 

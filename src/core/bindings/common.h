@@ -90,7 +90,7 @@ auto footprint_rows(size_t n, F&& footprint_of) {
   std::vector<int64_t> out(n * 7);
   {
     nb::gil_scoped_release release;
-#pragma omp parallel for schedule(static, 4096)
+#pragma omp parallel for schedule(static, 4096) if (int64_t(n) > kParallelFootprints)
     for (int64_t i = 0; i < int64_t(n); ++i) {
       const Footprint fp = footprint_of(i);
       int64_t* row = out.data() + 7 * i;
