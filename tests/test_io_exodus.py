@@ -7,11 +7,11 @@ renders them, under mpiexec -n 3 byte for byte as in one process."""
 
 import contextlib
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import meshio
 import netCDF4
 import numpy as np
 import pytest
@@ -258,7 +258,8 @@ def test_frame_out_of_range_is_a_read_error_with_the_count(row_file, frame):
 def test_field_selection(row_file):
     mesh = hybridvr.load(row_file, field=["T", "stress"])
     assert list(mesh.point_data) == ["T"] and list(mesh.cell_data) == ["stress"]
-    with pytest.raises(FieldError, match=r"row\.exo: field 'rhoo' not found; the file has 'T', 'P', 'rho', 'stress'"):
+    with pytest.raises(FieldError, match=r"row\.exo: field 'rhoo' not found \(did you mean 'rho'\?\); the file has "
+                                         r"'T', 'P', 'rho', 'stress'"):
         hybridvr.load(row_file, field="rhoo")
 
 
@@ -551,7 +552,6 @@ def test_a_file_read_by_vtk_exodus_reader_agrees(row_file):
 
 
 def test_a_file_written_by_meshio(tmp_path, row_file):
-    meshio = pytest.importorskip("meshio")
     points, blocks = cube_row()
     to_meshio = {"HEX8": "hexahedron", "TETRA": "tetra", "WEDGE6": "wedge", "pyramid": "pyramid"}
     cells = [(to_meshio[b["type"]], np.asarray(b["connect"]) - 1) for b in blocks if b["type"] in to_meshio]
@@ -587,11 +587,39 @@ def test_cli_renders_a_time_step_of_a_field(row_file, tmp_path):
     assert np.load(first).tobytes() != np.load(last).tobytes()
 
 
-def test_cli_render_under_mpiexec_equals_the_serial_image(row_file, tmp_path):
-    pytest.importorskip("mpi4py")
-    mpiexec = shutil.which("mpiexec") or os.path.join(os.path.dirname(sys.executable), "mpiexec")
-    if not os.path.exists(mpiexec):
-        pytest.skip("no mpiexec")
+def test_cli_info_lists_blocks_variables_and_time_steps(row_file, capsys):
+    assert main(["info", str(row_file), "--frame", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    start = lines.index("in the file:")
+    assert lines[start + 1:start + 10] == [  # the writer's blocks, variables and TIMES
+        "  element blocks: 5",
+        "    block 10 'steel': HEX8, 2 elements (8 nodes each), read as hexahedron",
+        "    block 20 'fluid': TETRA, 6 elements (4 nodes each), read as tetra",
+        "    block 30: WEDGE6, 2 elements (6 nodes each), read as wedge",
+        "    block 31 'skin': SHELL4, 1 elements (4 nodes each), skipped",
+        "    block 40 'tip': pyramid, 6 elements (5 nodes each), read as pyramid",
+        "  node variables: T, P",
+        "  element variables: rho, stress (blocks 10, 20)",
+        "  time steps: 3 (times 0, 0.25, 1)"]
+    assert "cells    16 (tetra: 6, hexahedron: 2, wedge: 2, pyramid: 6)" in lines
+    table = lines[lines.index("fields:") + 2:lines.index("reader notes:")]
+    fields = {line.split()[0]: line.split()[1] for line in table}
+    assert fields == {"T": "point", "P": "point", "rho": "cell", "stress": "cell"}
+    assert "  - frame 1 of 3 (time 0.25)" in lines
+
+
+def test_cli_info_of_a_2d_or_cut_short_file_is_one_line(tmp_path, row_file, capsys):
+    flat = tmp_path / "flat.exo"
+    write_exodus(flat, np.eye(4, 3), [{"id": 1, "type": "QUAD4", "connect": [[1, 2, 3, 4]]}], num_dim=2, times=())
+    cut = tmp_path / "cut.exo"
+    cut.write_bytes(row_file.read_bytes()[:-100])
+    for path, message in ((flat, "a 2-D Exodus II file (num_dim = 2)"), (cut, "cut short")):
+        assert main(["info", str(path)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and str(path) in err and message in err and "Traceback" not in err
+
+
+def test_cli_render_under_mpiexec_equals_the_serial_image(row_file, tmp_path, mpiexec):
     serial, parallel = tmp_path / "serial.npy", tmp_path / "parallel.npy"
     common = ["--field", "rho", "--frame", "2", "--size", "32x24", "--samples", "24"]
     assert main(["render", str(row_file), *common, "-o", str(serial)]) == 0

@@ -50,14 +50,26 @@ class Mutation:
     regex: bool = False
 
 
-# One line per planted bug. The lead's rewrite of src/core/composite.* and stage3.* may move
-# the text a pattern targets: then the check stops with "pattern not found", and the
-# pattern is updated here.
+# One line per planted bug. A change to the code a pattern targets (the lead's compositor
+# rewrite moved several) stops the check with "pattern not found": then the pattern is
+# updated here, never dropped.
+#
+# The compositor (src/core/classify.h, composite_slice_kernel.h, composite_slice.cpp,
+# composite.cpp) has two paths: float SIMD lanes (exponent x interpolated optical depth,
+# one 1 - exp(-x)) and an exact double formula for the lanes next to a fully opaque table
+# entry and for faded kernel samples (exact_corrected_opacity). The core opacity mutants
+# are planted where both paths read (the segment exponent, the optical-depth table), and
+# one in the exact path alone.
 MUTATIONS = (
     Mutation("opacity-per-unit-length-x1.3", "src/hybridvr/_scheme.py",
              "s.opacity_channel, s.unit_distance, s.early_termination", "s.opacity_channel, s.unit_distance / 1.3, s.early_termination"),
-    Mutation("opacity-per-unit-length-x1.3-core", "src/core/composite.cpp",
-             "exponent_[p] = float(frame_.dz / cos_theta / o_.unit_distance);", "exponent_[p] = float(1.3 * frame_.dz / cos_theta / o_.unit_distance);"),
+    Mutation("opacity-per-unit-length-x1.3-core-exponent", "src/core/composite.cpp",
+             "rays_.exponent[p] = float(frame_.dz / cos_theta / o_.unit_distance);",
+             "rays_.exponent[p] = float(1.3 * frame_.dz / cos_theta / o_.unit_distance);"),
+    Mutation("opacity-per-unit-length-x1.3-core-optical-depth", "src/core/classify.h",
+             "float(-std::log1p(-std::max(0.0, a)))", "float(-1.3 * std::log1p(-std::max(0.0, a)))"),
+    Mutation("opacity-per-unit-length-x1.3-core-exact-path", "src/core/classify.h",
+             "float(-std::expm1(exponent * std::log1p(-a)))", "float(-std::expm1(1.3 * exponent * std::log1p(-a)))"),
     Mutation("field-of-view-x1.02", "src/hybridvr/camera.py",
              "tan_half=math.tan(math.radians(self.view_angle) / 2.0)", "tan_half=math.tan(math.radians(self.view_angle * 1.02) / 2.0)"),
     Mutation("kernel-fade-x0.5", "src/hybridvr/render.py",
@@ -69,15 +81,21 @@ MUTATIONS = (
              regex=True),
     Mutation("colour-table-off-by-one-entry", "src/hybridvr/transfer.py",
              "ctab = _interp(np.linspace(*cdom, n), cx, crgb)", "ctab = _interp(np.linspace(*cdom, n)[np.r_[1:n, n - 1]], cx, crgb)"),
+    Mutation("colour-table-off-by-one-entry-core", "src/core/classify.h",
+             "color_table.entries + std::min(i, nc - 1) * color_table.stride",
+             "color_table.entries + std::min(i + 1, nc - 1) * color_table.stride"),
     Mutation("opacity-table-off-by-one-entry", "src/hybridvr/transfer.py",
              "otab = _interp(np.linspace(*odom, n), ox, oa)", "otab = _interp(np.linspace(*odom, n)[np.r_[1:n, n - 1]], ox, oa)"),
+    Mutation("opacity-table-off-by-one-entry-core", "src/core/classify.h",
+             "opacity_table.entries[std::min(i, no - 1) * opacity_table.stride]",
+             "opacity_table.entries[std::min(i + 1, no - 1) * opacity_table.stride]"),
     Mutation("slice-depth-half-slice-offset-core", "src/core/frame.h",
              "double slice_z(int s) const { return near + (s + 0.5) * dz; }", "double slice_z(int s) const { return near + (s + 1.0) * dz; }"),
     Mutation("rasterizer-slice-depth-half-slice-offset", "src/core/column.h",
              "c.z_first = f.near + 0.5 * f.dz;", "c.z_first = f.near + 1.0 * f.dz;"),
-    Mutation("samples-nan-not-counted", "src/core/composite.cpp",
-             "++stats.samples_nan;", "(void)0;"),
-    Mutation("imbalance-over-median", "src/hybridvr/render.py",
+    Mutation("samples-nan-not-counted", "src/core/composite_slice_kernel.h",
+             "nans -= present & nan;", "(void)0;"),
+    Mutation("imbalance-over-median", "src/hybridvr/_stats.py",
              "float(work.max() / work.mean())", "float(work.max() / np.median(work))"),
     Mutation("infinite-values-not-replaced", "src/hybridvr/_sampled_fields.py",
              "    if np.isfinite(lo) and np.isfinite(hi):\n", "    if True:\n"),
@@ -145,6 +163,18 @@ def apply(mutation, tree):
     return original
 
 
+def builds(python, tree, env):
+    """'' when the copy imports (the editable install rebuilds the C++ core first), else
+    the build's last output line: a mutant that does not compile is an error, never
+    'caught' by the failures it would cause."""
+    run = subprocess.run([str(python), "-c", "import hybridvr, hybridvr._core"], cwd=tree, env=env,
+                         capture_output=True, text=True)
+    if run.returncode == 0:
+        return ""
+    lines = (run.stdout + run.stderr).strip().splitlines()
+    return next((line for line in lines if "error" in line.lower()), lines[-1] if lines else "no output")
+
+
 def run_tests(python, tree, env, tests):
     """(pytest's exit status, seconds, the failing tests' ids)."""
     start = time.monotonic()
@@ -187,10 +217,12 @@ def main(argv=None):
     for m in mutations:
         original = apply(m, tree)
         try:
-            code, seconds, failed = run_tests(python, tree, env, args.tests)
+            broken = builds(python, tree, env)
+            code, seconds, failed = (None, 0.0, []) if broken else run_tests(python, tree, env, args.tests)
         finally:
             (tree / m.file).write_text(original)
-        verdict = {0: "MISSED", 1: "caught"}.get(code, f"error (pytest exit {code})")
+        verdict = f"error (does not build: {broken})" if broken else \
+            {0: "MISSED", 1: "caught"}.get(code, f"error (pytest exit {code})")
         results.append({"name": m.name, "file": m.file, "verdict": verdict, "seconds": round(seconds, 1),
                         "first_failure": failed[0] if failed else ""})
         print(f"{m.name}: {verdict} ({seconds:.0f} s) {failed[0] if failed else ''}", flush=True)

@@ -67,8 +67,21 @@ def memory_estimate(data, width, height, samples, sampler="auto"):
             "hexahedra": hexahedra, "total": store + data_bytes + copies}
 
 
-def describe(data, width=1024, height=1024, samples=1000, sampler="auto"):
-    """What ``hybridvr info`` prints, as a dict: kind, counts, bounds, fields, notes, memory."""
+def file_contents(path, fmt):
+    """Lines on what the file holds beyond the data set read from it: for an Exodus II
+    file its element blocks (skipped ones too), node and element variables and time
+    steps (:func:`hybridvr.io.exodus.format_contents`), which one read of a time step
+    does not show; [] for the other formats."""
+    if fmt != "exodus":
+        return []
+    from ..io.exodus import exodus_contents, format_contents
+
+    return format_contents(exodus_contents(path))
+
+
+def describe(data, width=1024, height=1024, samples=1000, sampler="auto", contents=()):
+    """What ``hybridvr info`` prints, as a dict: kind, counts, bounds, fields, notes, memory,
+    and `contents` (lines from :func:`file_contents`)."""
     import numpy as np
 
     from ..curvilinear import CurvilinearGrid
@@ -112,7 +125,7 @@ def describe(data, width=1024, height=1024, samples=1000, sampler="auto"):
                            "nonfinite": int(scalar.size - finite.size)})
     memory = memory_estimate(data, width, height, samples, sampler)
     return {"rows": rows, "fields": fields, "notes": list(getattr(data, "read_notes", [])), "memory": memory,
-            "size": (width, height, samples)}
+            "size": (width, height, samples), "contents": list(contents)}
 
 
 def _memory_lines(report):
@@ -156,6 +169,10 @@ def print_info(path, fmt, report, file=None, rich=None):
         for key, value in report["rows"]:
             summary.add_row(key, value)
         console.print(summary)
+        if report.get("contents"):
+            console.print("in the file:")
+            for line in report["contents"]:
+                console.print(f"  {line}", markup=False)
         if report["fields"]:
             table = Table(title="fields", caption="ranges: finite values (of the magnitude, |v|, for vectors)")
             short = {"centering": "at", "components": "comp", "non-finite": "NaN/inf"}
@@ -179,6 +196,10 @@ def print_info(path, fmt, report, file=None, rich=None):
     print(f"{'file':<{width}}  {path} ({fmt})", file=file)
     for key, value in report["rows"]:
         print(f"{key:<{width}}  {value}", file=file)
+    if report.get("contents"):
+        print("in the file:", file=file)
+        for line in report["contents"]:
+            print(f"  {line}", file=file)
     if report["fields"]:
         cells = [list(FIELD_COLUMNS)] + [_field_cells(f) for f in report["fields"]]
         widths = [max(len(row[i]) for row in cells) for i in range(len(FIELD_COLUMNS))]
@@ -209,4 +230,4 @@ def run_info(s):
     width = _validate.int_in_range(width, "width", 1, MAX_IMAGE_SIZE)
     height = _validate.int_in_range(height, "height", 1, MAX_IMAGE_SIZE)
     samples = _validate.int_in_range(s.samples, "samples", 1, MAX_SAMPLES)
-    print_info(s.file, fmt, describe(data, width, height, samples, s.sampler))
+    print_info(s.file, fmt, describe(data, width, height, samples, s.sampler, file_contents(s.file, fmt)))

@@ -122,7 +122,8 @@ def build_parser():
         "info", help="describe a data file",
         description="Print a data file's kind, counts (points, cells per cell type, grid dims), bounds, fields "
                     "(centering, components, finite ranges), the reader's notes, and an upper bound of the "
-                    "memory a render at --size/--samples needs.")
+                    "memory a render at --size/--samples needs. For an Exodus II file also its element blocks, "
+                    "node and element variables and time steps.")
     info.add_argument("file", help="input file")
     info.add_argument("--field", default=None, help="the field name of a .npy/.raw volume (default: the file's stem)")
     info.add_argument("--size", default=None, metavar="WxH", help="image size of the estimate (default 1024x1024)")
