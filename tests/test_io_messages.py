@@ -5,8 +5,11 @@ default field (never an identifier column when a physical field exists)."""
 import gzip
 import shutil
 
+import h5py
+import meshio
 import numpy as np
 import pytest
+import pyvista as pv
 
 import hybridvr
 from hybridvr.cli import main
@@ -21,8 +24,6 @@ KW = dict(width=24, height=20, samples=16)
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("messages")
-    pv = pytest.importorskip("pyvista")
-    meshio = pytest.importorskip("meshio")
     grid = demo_grid(6)
     image = pv.ImageData(dimensions=grid.dims, spacing=(0.4,) * 3)
     image.point_data["density"] = grid.point_data["density"].ravel(order="F")
@@ -30,7 +31,6 @@ def files(tmp_path_factory):
     d = demo_tets(n=3)
     meshio.write(folder / "tets.vtk", meshio.Mesh(d["points"], [("tetra", d["tetra"])], point_data=d["point_data"]))
     np.save(folder / "rho.npy", grid.point_data["density"])
-    h5py = pytest.importorskip("h5py")
     with h5py.File(folder / "rho.h5", "w") as f:
         f["rho"] = grid.point_data["density"]
     return folder

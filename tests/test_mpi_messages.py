@@ -9,14 +9,17 @@ rule's replies and candidates."""
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
+import h5py
+import meshio
+import nibabel as nib
 import numpy as np
 import pytest
+import pyvista as pv
 
 import hybridvr
 from hybridvr.cli import main
@@ -25,8 +28,6 @@ from hybridvr.npz import save_npz
 from hybridvr.parallel import SimulatedComm
 from hybridvr.parallel.mpi import _cut, _join
 
-MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
-needs_mpiexec = pytest.mark.skipif(not os.path.exists(MPIEXEC), reason="no mpiexec")
 HYBRIDVR = str(Path(sys.executable).parent / "hybridvr")  # the command a user types
 SCRIPT = Path(__file__).parent / "scripts" / "render_cases.py"
 #: The round size of these tests: every message above 1 KiB travels in several rounds.
@@ -90,10 +91,6 @@ def test_cut_of_none_is_no_piece_and_join_of_none_is_none():
 def data_files(tmp_path_factory):
     """One small file per per-rank read path and data kind."""
     folder = tmp_path_factory.mktemp("messages")
-    meshio = pytest.importorskip("meshio")
-    h5py = pytest.importorskip("h5py")
-    nib = pytest.importorskip("nibabel")
-    pv = pytest.importorskip("pyvista")
     d = demo_tets(n=7)
     files = {"vtu": folder / "tets.vtu"}
     meshio.write(files["vtu"], meshio.Mesh(d["points"], [("tetra", d["tetra"])], point_data=d["point_data"]))
@@ -173,13 +170,12 @@ def _run(command, env=None, timeout=240):
     return process.returncode, out, err
 
 
-@needs_mpiexec
 @pytest.mark.parametrize("ranks", [2, 3])
-def test_every_message_kind_in_tiny_rounds_gives_the_serial_image(data_files, ranks, tmp_path):
+def test_every_message_kind_in_tiny_rounds_gives_the_serial_image(data_files, ranks, tmp_path, mpiexec):
     cases = [{"name": name, "path": str(data_files[file]), "read": read, "options": {**KW, **options}}
              for name, (file, read, options, _) in CASES.items()]
     (tmp_path / "cases.json").write_text(json.dumps(cases))
-    code, _, err = _run([MPIEXEC, "-n", str(ranks), sys.executable, str(SCRIPT), tmp_path / "cases.json", tmp_path],
+    code, _, err = _run([mpiexec, "-n", str(ranks), sys.executable, str(SCRIPT), tmp_path / "cases.json", tmp_path],
                         env={"HYBRIDVR_MPI_ROUND_BYTES": str(ROUND_BYTES)})
     assert code == 0, err
     wrong = []
@@ -213,20 +209,18 @@ def test_every_message_kind_in_tiny_rounds_gives_the_serial_image(data_files, ra
     assert not wrong, "\n".join(wrong)
 
 
-@needs_mpiexec
-def test_cli_render_in_small_rounds_writes_the_serial_png(data_files, tmp_path):
+def test_cli_render_in_small_rounds_writes_the_serial_png(data_files, tmp_path, mpiexec):
     # The issue's reproduction: HYBRIDVR_MPI_ROUND_BYTES=20000 mpiexec -n 2 hybridvr render FILE
-    code, _, err = _run([MPIEXEC, "-n", "2", HYBRIDVR, "render", data_files["vti"],
+    code, _, err = _run([mpiexec, "-n", "2", HYBRIDVR, "render", data_files["vti"],
                          "--size", "64x48", "-o", tmp_path / "mpi.png"], env={"HYBRIDVR_MPI_ROUND_BYTES": "20000"})
     assert code == 0, err
     assert main(["render", str(data_files["vti"]), "--size", "64x48", "-o", str(tmp_path / "serial.png")]) == 0
     assert (tmp_path / "mpi.png").read_bytes() == (tmp_path / "serial.png").read_bytes()
 
 
-@needs_mpiexec
-def test_a_read_failing_on_one_rank_ends_the_job_with_one_line(tmp_path):
+def test_a_read_failing_on_one_rank_ends_the_job_with_one_line(tmp_path, mpiexec):
     np.savez(tmp_path / "other.npz", a=np.zeros(3))  # an .npz, but not one hybridvr wrote
-    code, out, err = _run([MPIEXEC, "-n", "2", HYBRIDVR, "render",
+    code, out, err = _run([mpiexec, "-n", "2", HYBRIDVR, "render",
                            tmp_path / "other.npz", "-o", tmp_path / "x.png"], timeout=120)
     assert code != 0
     lines = [line for line in err.splitlines() if line.startswith("hybridvr:")]

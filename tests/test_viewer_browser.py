@@ -31,8 +31,6 @@ def _browser_paths():
 
 @pytest.fixture(scope="module")
 def browser():
-    selenium = pytest.importorskip("selenium")  # in the test extra: CI has it
-    del selenium
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
 
@@ -73,7 +71,6 @@ def test_drag_orbits_like_vtk_and_the_wheel_zooms(browser):
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.actions.wheel_input import ScrollOrigin
 
-    pytest.importorskip("vtkmodules")
     from vtkmodules.vtkRenderingCore import vtkCamera
 
     # A view up orthogonal to the view direction: then the page's moves (however the

@@ -5,12 +5,10 @@ rank with exit status 130."""
 import asyncio
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,13 +18,11 @@ from hybridvr import Camera
 
 from _viewer import Client, png_array, small_mesh
 
-MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
-pytestmark = pytest.mark.skipif(not Path(MPIEXEC).exists(), reason="no mpiexec (CI installs mpich)")
 VIEW = [sys.executable, "-m", "hybridvr.viewer"]
 
 
-def _start(path, ranks, *options):
-    process = subprocess.Popen([MPIEXEC, "-n", str(ranks), *VIEW, str(path), "--no-browser", "--size", "40x32",
+def _start(mpiexec, path, ranks, *options):
+    process = subprocess.Popen([mpiexec, "-n", str(ranks), *VIEW, str(path), "--no-browser", "--size", "40x32",
                                 "--samples", "20", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, start_new_session=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     deadline = time.monotonic() + 120
@@ -70,9 +66,8 @@ def mesh_file(tmp_path_factory):
     return path
 
 
-def test_every_rank_renders_and_closing_the_page_ends_the_job(mesh_file):
-    pytest.importorskip("mpi4py")
-    process, url = _start(mesh_file, 2, "--close-grace", "0.5")
+def test_every_rank_renders_and_closing_the_page_ends_the_job(mesh_file, mpiexec):
+    process, url = _start(mpiexec, mesh_file, 2, "--close-grace", "0.5")
     try:
         async def script(client):
             first, png = await client.next("frame")
@@ -98,9 +93,8 @@ def test_every_rank_renders_and_closing_the_page_ends_the_job(mesh_file):
     np.testing.assert_array_equal(png_array(moved_png), serial.image())
 
 
-def test_ctrl_c_ends_every_rank(mesh_file):
-    pytest.importorskip("mpi4py")
-    process, url = _start(mesh_file, 2)
+def test_ctrl_c_ends_every_rank(mesh_file, mpiexec):
+    process, url = _start(mpiexec, mesh_file, 2)
 
     async def script(client):
         return await client.next("frame")

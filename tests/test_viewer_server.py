@@ -8,6 +8,7 @@ import subprocess
 import sys
 import threading
 
+import aiohttp  # in the test extra: a plain import (missing = failure, not a skip)
 import numpy as np
 import pytest
 
@@ -18,8 +19,6 @@ from hybridvr.viewer import interaction, server as viewer_server
 from hybridvr.viewer.backend import Backend
 
 from _viewer import png_array, running_viewer, small_mesh, with_client
-
-aiohttp = pytest.importorskip("aiohttp")  # in the test extra: CI has it
 
 SMALL = {"size": (48, 40), "samples": 24}
 #: The hybridvr command, run by this Python.
@@ -345,7 +344,6 @@ def vtk_pan(camera, dx, dy, width, height):
 @pytest.mark.parametrize("parallel", [False, True])
 @pytest.mark.parametrize("dx, dy", [(25, 0), (0, -40), (-13, 31)])
 def test_trackball_moves_the_camera_as_vtk_does(dx, dy, parallel):
-    pytest.importorskip("vtkmodules")
     start = Camera((1.0, -4.0, 2.0), (0.2, 0.1, -0.3), view_up=(0, 0, 1), view_angle=35.0,
                    parallel_projection=parallel, parallel_scale=1.7)
     ours = interaction.orbit(start.copy(), dx, dy, 300, 200)

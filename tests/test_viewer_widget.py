@@ -3,16 +3,14 @@ frames (a header and the PNG as a binary buffer) out, and what the user found ba
 
 import threading
 
+import anywidget  # noqa: F401 (in the test extra: a plain import, missing = failure, not a skip)
 import numpy as np
-import pytest
 
 import hybridvr
 from hybridvr import Camera
 from hybridvr.viewer import interaction
 
 from _viewer import png_array, small_mesh
-
-pytest.importorskip("anywidget")  # in the test extra: CI has it
 
 
 class Recording:
