@@ -71,7 +71,24 @@ def file_contents(path, fmt):
     """Lines on what the file holds beyond the data set read from it: for an Exodus II
     file its element blocks (skipped ones too), node and element variables and time
     steps (:func:`hybridvr.io.exodus.format_contents`), which one read of a time step
-    does not show; [] for the other formats."""
+    does not show; [] for the other formats.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from hybridvr.io.exodus import _write_example
+    >>> path = os.path.join(tempfile.mkdtemp(), "one.exo")
+    >>> _write_example(path)
+    >>> for line in file_contents(path, "exodus"):
+    ...     print(line)
+    element blocks: 1
+      block 1: TETRA, 1 elements (4 nodes each), read as tetra
+    node variables: T
+    element variables: none
+    time steps: 2 (times 0, 0.5)
+    >>> file_contents("mesh.vtu", "vtu")
+    []
+    """
     if fmt != "exodus":
         return []
     from ..io.exodus import exodus_contents, format_contents
