@@ -61,8 +61,10 @@ class Mutation:
 # are planted where both paths read (the segment exponent, the optical-depth table), and
 # one in the exact path alone.
 MUTATIONS = (
+    # the unit distance handed to the core: composite(..., s.unit_distance, ...), or after
+    # the core-boundary change of issue 12 CompositeOptions(..., unit_distance=self.unit_distance)
     Mutation("opacity-per-unit-length-x1.3", "src/hybridvr/_scheme.py",
-             "s.opacity_channel, s.unit_distance, s.early_termination", "s.opacity_channel, s.unit_distance / 1.3, s.early_termination"),
+             r"(\bs\.|=self\.)unit_distance, ", r"\1unit_distance / 1.3, ", regex=True),
     Mutation("opacity-per-unit-length-x1.3-core-exponent", "src/core/composite.cpp",
              "rays_.exponent[p] = float(frame_.dz / cos_theta / o_.unit_distance);",
              "rays_.exponent[p] = float(1.3 * frame_.dz / cos_theta / o_.unit_distance);"),
