@@ -12,8 +12,10 @@ process (``hybridvr.viewer.view``, in one process) and an aiohttp client plays t
   progress (the core's cancel flag).
 
 Times are from sending the event to having the PNG (render, PNG encoding, transfer),
-the median and the maximum over ``--repeats``; the server's own render seconds are in
-the JSON. Prints a Markdown table and writes JSON + Markdown (docs/benchmarks.md,
+the median and the maximum over ``--repeats``; beside them, the same preview and full
+frames rendered by ``hybridvr.render`` alone in the same run, and the ratios (the
+viewer's own cost: PNG encoding, the websocket, the scheduling). The server's render
+seconds are in the JSON. Prints a Markdown table and writes JSON + Markdown (docs/benchmarks.md,
 "Interactive viewing").
 
 Typical use (from the repository root)::
@@ -125,32 +127,43 @@ def run_case(tets, size, samples, repeats):
     try:
         rows, seconds = asyncio.run(measure(server, repeats, size))
         cancelled = server.session.cancelled
+        camera = server.session.state.camera.copy()
     finally:
         stop()
     from hybridvr.viewer.session import PREVIEW_SCALE
 
     preview_size = [max(1, round(s * PREVIEW_SCALE)) for s in size]
+    preview_samples = max(1, min(samples, max(16, round(samples * PREVIEW_SCALE))))
+    # The same frames through hybridvr.render alone, in the same run: what the viewer adds.
+    direct = {"preview": [], "full": []}
+    for _ in range(repeats):
+        for quality, (width, height), count in (("preview", preview_size, preview_samples), ("full", size, samples)):
+            start = time.perf_counter()
+            hybridvr.render(mesh, "density", camera=camera, width=width, height=height, samples=count)
+            direct[quality].append(time.perf_counter() - start)
     return {"tets": int(mesh.num_cells), "size": list(size), "samples": samples, "preview_size": preview_size,
-            "preview_samples": max(1, min(samples, max(16, round(samples * PREVIEW_SCALE)))),
-            "latency_seconds": {k: summary(v) for k, v in rows.items()},
-            "server_render_seconds": {k: summary(v) for k, v in seconds.items()}, "frames_cancelled": cancelled}
+            "preview_samples": preview_samples, "latency_seconds": {k: summary(v) for k, v in rows.items()},
+            "server_render_seconds": {k: summary(v) for k, v in seconds.items()},
+            "render_alone_seconds": {k: summary(v) for k, v in direct.items()}, "frames_cancelled": cancelled}
 
 
 def markdown(results):
     lines = [f"Viewer latency ({results['machine']}, OMP_NUM_THREADS={results['threads']}, "
              f"{results['repeats']} repeats; median / max seconds from the event to the PNG at the client)", "",
              "| tets | full frame | preview | preview latency | full after release | preview during a full frame "
-             "| preview render (server) | full render (server) |",
-             "|---:|---|---|---:|---:|---:|---:|---:|"]
+             "| render() alone: preview | render() alone: full | latency / render(): preview, full |",
+             "|---:|---|---|---:|---:|---:|---:|---:|---:|"]
     for case in results["cases"]:
-        lat, srv = case["latency_seconds"], case["server_render_seconds"]
+        lat, alone = case["latency_seconds"], case["render_alone_seconds"]
+        ratios = (lat["preview"]["median"] / alone["preview"]["median"],
+                  lat["full_after_release"]["median"] / alone["full"]["median"])
 
         def cell(entry):
             return f"{entry['median']:.3f} / {entry['max']:.3f}"
         lines.append(f"| {case['tets']:,} | {case['size'][0]}x{case['size'][1]}x{case['samples']} | "
                      f"{case['preview_size'][0]}x{case['preview_size'][1]}x{case['preview_samples']} | "
                      f"{cell(lat['preview'])} | {cell(lat['full_after_release'])} | {cell(lat['preview_during_full'])} | "
-                     f"{cell(srv['preview'])} | {cell(srv['full'])} |")
+                     f"{cell(alone['preview'])} | {cell(alone['full'])} | {ratios[0]:.2f}, {ratios[1]:.2f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -31,7 +31,8 @@ def demo_dataset(tets=DEMO_TETS):
 
 
 def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, token=None, source_file=None,
-         scene_extra=None, save_dir=".", close_grace=3.0, zoom=1.0, ready=None, out=None, **settings):
+         scene_extra=None, save_dir=".", close_grace=3.0, zoom=1.0, demo_data=None, ready=None, out=None,
+         **settings):
     """Serve `data` (None: the demo data set) until the page closes or Ctrl-C; returns the
     exit status (130 for both, as the shell reports an interrupted command).
 
@@ -54,6 +55,9 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
         More keys for saved scene files (the reader options).
     zoom : float
         Zoom of the first camera (and of "reset") after fitting it to the data.
+    demo_data : data set, optional
+        The whole demo data set when `data` is (a piece of) it: the first save writes it
+        as hybridvr-demo.npz for the scene file.
     ready : callable(ViewerServer), optional
         Called once the server listens (tests use it).
     **settings
@@ -62,10 +66,9 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
     """
     out = out or sys.stdout
     several = comm is not None and comm.size > 1
-    demo = None
     if data is None:
         data, look, zoom = demo_dataset()
-        demo = data if not several or comm.rank == 0 else None
+        demo_data = data
         if several:  # every rank built the same mesh: each renders its share
             data = data.split(comm.size)[comm.rank]
         settings = {**look, **{k: v for k, v in settings.items() if v is not None}}
@@ -87,7 +90,7 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
 
     def make_session(on_frame, on_message, on_interrupt):
         return ViewSession(backend, state, on_frame, on_message, save_dir=save_dir, source_file=source_file,
-                           scene_extra=scene_extra, demo_data=demo, reset_zoom=zoom, on_interrupt=on_interrupt)
+                           scene_extra=scene_extra, demo_data=demo_data, reset_zoom=zoom, on_interrupt=on_interrupt)
 
     def started(server):
         print(server.url, file=out, flush=True)

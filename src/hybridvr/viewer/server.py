@@ -107,7 +107,8 @@ class ViewerServer:
 
     @property
     def url(self):
-        host = f"[{self.host}]" if ":" in self.host else self.host
+        host = "127.0.0.1" if self.host in ("0.0.0.0", "::", "") else self.host  # a wildcard includes loopback
+        host = f"[{host}]" if ":" in host else host
         return f"http://{host}:{self.port}/?token={self.token}"
 
     # ----------------------------------------------------------------------------------------

@@ -143,7 +143,15 @@ function hybridvrViewer(root, transport) {
   const set = (changes) => transport.send({ type: "set", changes });
   $("field").addEventListener("change", (e) => set({ field: e.target.value, opacity: null, range: null }));
   $("colormap").addEventListener("change", (e) => set({ colormap: e.target.value }));
-  $("scale").addEventListener("change", (e) => set({ scale: e.target.value }));
+  $("scale").addEventListener("change", (e) => {
+    // Points and a range at values <= 0 have no place on a log scale: back to the defaults.
+    const changes = { scale: e.target.value };
+    if (e.target.value === "log" && state) {
+      if (state.opacity && state.opacity.some((p) => p[0] <= 0)) changes.opacity = null;
+      if (state.range && state.range[0] <= 0) changes.range = null;
+    }
+    set(changes);
+  });
   $("sampler").addEventListener("change", (e) => set({ sampler: e.target.value }));
   $("samples").addEventListener("change", (e) => set({ samples: e.target.value }));
   for (const id of ["width", "height"]) {
