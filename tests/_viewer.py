@@ -7,6 +7,7 @@ import asyncio
 import contextlib
 import io
 import json
+import sys
 import threading
 
 import numpy as np
@@ -94,5 +95,76 @@ def with_client(server, script, token=None):
         base = f"http://127.0.0.1:{server.port}"
         async with aiohttp.ClientSession(base) as http:
             async with http.ws_connect(f"/ws?token={token or server.token}") as ws:
+                return await script(Client(ws), http)
+    return asyncio.run(main())
+
+
+#: The hybridvr command, run by this Python.
+HYBRIDVR = [sys.executable, "-c", "import sys; from hybridvr.cli import main; sys.exit(main(sys.argv[1:]))"]
+
+
+def start_view(*arguments, launcher=(), env=None):
+    """(process, URL) of ``[launcher] hybridvr view ARGUMENTS`` started as a user would,
+    once it printed its URL line (the process in a session of its own, for killpg)."""
+    import os
+    import subprocess
+    import time
+
+    process = subprocess.Popen([*launcher, *HYBRIDVR, "view", *arguments], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, start_new_session=True,
+                               env={**os.environ, "OMP_NUM_THREADS": "1", **(env or {})})
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if line.startswith("http://"):
+            return process, line.rstrip("\n")
+        if not line and process.poll() is not None:
+            raise AssertionError(f"hybridvr view ended ({process.returncode}) before its URL: {process.stderr.read()}")
+    process.kill()
+    raise AssertionError("no URL within 180 s")
+
+
+@contextlib.contextmanager
+def viewing(*arguments, launcher=(), env=None):
+    """start_view() as a context: whatever is left of the process at the end is killed."""
+    import os
+    import signal
+
+    process, url = start_view(*arguments, launcher=launcher, env=env)
+    try:
+        yield process, url
+    finally:
+        if process.poll() is None:
+            try:
+                os.killpg(process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            process.communicate()
+
+
+def end_view(process, timeout=60):
+    """(exit status, stderr) once the process ends; whatever is left of it is killed."""
+    import os
+    import signal
+
+    try:
+        _, err = process.communicate(timeout=timeout)
+        return process.returncode, err
+    finally:
+        try:
+            os.killpg(process.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def session_at(url, script):
+    """Run `script(client, http)` against the viewer at `url` (its printed line)."""
+    import aiohttp
+
+    base, token = url.split("/?token=")
+
+    async def main():
+        async with aiohttp.ClientSession(base) as http:
+            async with http.ws_connect(f"/ws?token={token}") as ws:
                 return await script(Client(ws), http)
     return asyncio.run(main())

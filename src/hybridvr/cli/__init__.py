@@ -1,6 +1,7 @@
 """The ``hybridvr`` command: ``demo [--kind K]``, ``render FILE`` (any format :func:`hybridvr.load`
 reads, also under mpiexec, and from a ``--scene`` TOML file), ``info FILE``, ``simulate`` and
-``movie [FILE] --orbit DEGREES | --path PATH.json`` (numbered PNGs, resumable, and an MP4).
+``movie [FILE] --orbit DEGREES | --path PATH.json`` (numbered PNGs, resumable, and an MP4) and
+``view [FILE]`` (an interactive view in a browser, :mod:`hybridvr.viewer`).
 
 Every bad option value (on the command line or in a scene file) is one line,
 ``hybridvr: error: ...``, and exit code 2; see docs/guide.md for the options.
@@ -20,6 +21,7 @@ rank_table         the per-rank work table (``simulate``, ``--stats``)
 info               ``hybridvr info`` and its memory estimate
 movie_command      ``hybridvr movie``
 render_command     ``hybridvr demo``, ``render`` and ``simulate``
+view_command       ``hybridvr view`` (the settings as :func:`hybridvr.viewer.view` takes them)
 ================== ==========================================================================
 """
 
@@ -34,22 +36,24 @@ from .legend import draw_legend
 from .movie_command import run_movie
 from .options import (COMMAND_DEFAULTS, DEFAULTS, DEMO_KINDS, EXIT_ERROR, KERNEL_CHOICES, ORBIT_DEGREES_PER_FRAME,
                       PARSERS, PATH_FRAMES, SAMPLER_CHOICES, SCALES)
-from .parser import MOVIE_SKIPS, SIGNED_OPTIONS, _join_signed_values, build_parser
+from .parser import MOVIE_SKIPS, SIGNED_OPTIONS, VIEW_SKIPS, _join_signed_values, build_parser
 from .rank_table import RANK_COLUMNS, print_rank_table
 from .render_command import run_render
 from .scene import PATH_KEYS, _settings
 from .transfer_function import DEMO_OPACITY, DEMO_POINTS_LOG_RANGE, DEMO_POINTS_OPACITY, _demo_transfer_function
 from .view import DEMO_ZOOM
+from .view_command import run_view
 
 __all__ = ["COMMAND_DEFAULTS", "DEFAULTS", "DEMO_KINDS", "DEMO_OPACITY", "DEMO_POINTS_LOG_RANGE",
            "DEMO_POINTS_OPACITY", "DEMO_ZOOM", "EXIT_ERROR", "FIELD_COLUMNS", "KERNEL_CHOICES", "MOVIE_SKIPS",
            "ORBIT_DEGREES_PER_FRAME", "PARSERS", "PATH_FRAMES", "PATH_KEYS", "RANK_COLUMNS", "READER_OPTIONS",
-           "SAMPLER_CHOICES", "SCALES", "SIGNED_OPTIONS", "build_parser", "crop", "describe", "draw_legend",
-           "load_file", "main", "memory_estimate", "print_info", "print_rank_table", "_demo_transfer_function",
+           "SAMPLER_CHOICES", "SCALES", "SIGNED_OPTIONS", "VIEW_SKIPS", "build_parser", "crop", "describe",
+           "draw_legend", "load_file", "main", "memory_estimate", "print_info", "print_rank_table", "_demo_transfer_function",
            "_join_signed_values"]
 
 #: The function that runs each subcommand with its settings.
-COMMANDS = {"demo": run_render, "render": run_render, "simulate": run_render, "info": run_info, "movie": run_movie}
+COMMANDS = {"demo": run_render, "render": run_render, "simulate": run_render, "info": run_info, "movie": run_movie,
+            "view": run_view}
 
 
 def main(argv=None):
@@ -58,11 +62,11 @@ def main(argv=None):
     args = parser.parse_args(_join_signed_values(sys.argv[1:] if argv is None else argv))
     try:
         settings = _settings(args, parser)
-        COMMANDS[settings.command](settings)
+        code = COMMANDS[settings.command](settings)
     except errors.HybridVRError as exc:
         print(f"hybridvr: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print("hybridvr: interrupted", file=sys.stderr)
         return 130
-    return 0
+    return code or 0

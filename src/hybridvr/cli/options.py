@@ -27,6 +27,9 @@ COMMAND_DEFAULTS = {
     "simulate": {"ranks": 16, "output": "simulate.png"},
     "info": {},
     "movie": {"output_dir": "frames", "fps": 24.0, "no_resume": False, "axis": "view_up"},
+    # An interactive view: smaller frames; the background of a demo is the demo's (None: black or that).
+    "view": {"size": (512, 512), "samples": 256, "port": 0, "host": "127.0.0.1", "no_browser": False,
+             "save_dir": ".", "close_grace": 3.0, "background": None, "preview_grid": "auto"},
 }
 
 
@@ -212,6 +215,15 @@ def _max_memory(value):
     return value
 
 
+def _preview_grid(value):
+    if value == "auto":
+        return value
+    number = _integer(value)
+    if number is None or not (number == 0 or 8 <= number <= 512):
+        raise _Bad("expected auto, 0 (off) or an integer from 8 to 512")
+    return number
+
+
 PARSERS = {
     "file": _string, "field": _string, "opacity_field": _string, "output": _string, "save_camera": _string,
     "size": _size, "samples": _number(int), "camera": _camera_value,
@@ -232,6 +244,10 @@ PARSERS = {
     "frames": _number(int, "an integer >= 1", lambda v: v >= 1), "path": _string,
     "interpolation": _choice("linear", "catmull-rom"), "output_dir": _string, "mp4": _string,
     "fps": _number(float, "a finite number > 0", lambda v: v > 0), "no_resume": _boolean,
+    # hybridvr view
+    "port": _number(int, "an integer from 0 (a free port) to 65535", lambda v: 0 <= v <= 65535), "host": _string,
+    "no_browser": _boolean, "save_dir": _string,
+    "close_grace": _number(float, "a finite number >= 0", lambda v: v >= 0), "preview_grid": _preview_grid,
 }
 
 

@@ -141,6 +141,7 @@ def build_parser():
     _add_view_options(simulate)
     _add_reader_options(simulate)
     _add_movie_parser(sub)
+    _add_view_parser(sub)
     parser.subparser_actions = {name: p._actions for name, p in sub.choices.items()}
     return parser
 
@@ -201,6 +202,48 @@ def _add_movie_parser(sub):
     _add_view_options(_Without(movie, MOVIE_SKIPS))
     _add_reader_options(movie)
     return movie
+
+
+#: The view options of ``render`` that ``view`` leaves out: its frames go to the page (and
+#: "save" writes PNG, camera and scene files), samples are capped at the viewer's limit.
+VIEW_SKIPS = ("-o", "--output", "--save-camera", "--legend", "--no-clobber", "--stats", "--transparent", "--force")
+
+
+def _add_view_parser(sub):
+    view = sub.add_parser(
+        "view", help="turn a data set around in a browser, with the render on the ranks",
+        description="Serve an interactive view of a data file (or, without FILE, of the demo tet mesh) to a "
+                    "browser: drag orbits, the wheel zooms, shift-drag pans; the page sets the field, colormap, "
+                    "opacity curve, range, scale, samples, size and sampler, and \"save\" writes NAME.png, "
+                    "NAME.camera.json and NAME.toml (for hybridvr render --scene) and a key frame to "
+                    "viewer-path.json (for hybridvr movie --path). Prints the URL "
+                    "http://127.0.0.1:PORT/?token=TOKEN on a line of its own. Under mpiexec rank 0 serves and "
+                    "every rank renders its piece. Ends (exit status 130) when the last page closes or on "
+                    "Ctrl-C. Needs aiohttp: pip install \"hybridvr[view]\". See docs/viewer.md.")
+    view.add_argument("file", nargs="?", default=None, help="input file (default: the demo data set)")
+    view.add_argument("--scene", default=None, metavar="SCENE.toml",
+                      help="start from this scene file (as hybridvr render --scene reads it, e.g. one a save "
+                           "wrote); options given here override it")
+    view.add_argument("--tets", default=None, help="demo tets when no file is given (default 200000)")
+    g = view.add_argument_group("server")
+    g.add_argument("--port", default=None, metavar="N", help="port to listen on (default 0: a free one)")
+    g.add_argument("--host", default=None, metavar="ADDRESS",
+                   help="address to listen on (default 127.0.0.1; any other prints a warning: anyone who can "
+                        "reach it and has the token sees the data. Prefer ssh -L, see docs/viewer.md)")
+    g.add_argument("--no-browser", action="store_const", const=True, default=None,
+                   help="do not open the URL in a browser")
+    g.add_argument("--save-dir", default=None, metavar="DIR", help="where \"save\" writes (default: here)")
+    g.add_argument("--close-grace", default=None, metavar="SECONDS",
+                   help="seconds to wait after the last page closed before ending (default 3; a reload within "
+                        "them keeps the view)")
+    g.add_argument("--preview-grid", default=None, metavar="N",
+                   help="previews while the mouse moves are rendered from the data resampled on a grid of N "
+                        "nodes along its longest side (tet meshes of over 300000 tets; default auto, 0: off)")
+    _add_field_options(view)
+    _add_sampler_options(view)
+    _add_view_options(_Without(view, VIEW_SKIPS))
+    _add_reader_options(view)
+    return view
 
 
 #: Options whose values may start with a minus sign ("--range -1,0" would look like an option).

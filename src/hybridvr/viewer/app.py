@@ -31,8 +31,8 @@ def demo_dataset(tets=DEMO_TETS):
 
 
 def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, token=None, source_file=None,
-         scene_extra=None, save_dir=".", close_grace=3.0, zoom=1.0, demo_data=None, ready=None, out=None,
-         **settings):
+         scene_extra=None, save_dir=".", close_grace=3.0, zoom=1.0, demo_data=None, preview_grid="auto",
+         ready=None, out=None, **settings):
     """Serve `data` (None: the demo data set) until the page closes or Ctrl-C; returns the
     exit status (130 for both, as the shell reports an interrupted command).
 
@@ -58,6 +58,10 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
     demo_data : data set, optional
         The whole demo data set when `data` is (a piece of) it: the first save writes it
         as hybridvr-demo.npz for the scene file.
+    preview_grid : "auto", 0 or int
+        Previews while the mouse moves are rendered from the data resampled on a grid of
+        this many nodes along its longest side ("auto": 64, for tet meshes of over 300 K
+        tets; 0: never, previews render the data itself); see :mod:`.proxy`.
     ready : callable(ViewerServer), optional
         Called once the server listens (tests use it).
     **settings
@@ -74,11 +78,11 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
         settings = {**look, **{k: v for k, v in settings.items() if v is not None}}
     if several and comm.rank != 0:
         try:
-            follow(data, comm)
+            follow(data, comm, preview_grid)
         except KeyboardInterrupt:
             comm.comm.Abort(130)
         return 130
-    backend = MPIBackend(data, comm) if several else Backend(data)
+    backend = MPIBackend(data, comm, preview_grid) if several else Backend(data, preview_grid)
     settings = {k: v for k, v in settings.items() if v is not None}
     settings.setdefault("size", VIEW_SIZE)
     settings.setdefault("samples", VIEW_SAMPLES)

@@ -85,22 +85,47 @@ def render_frame(piece, comm, params, progress=None):
 COMMANDS = {"summary": field_summary, "render": render_frame}
 
 
+def _stand_in(piece, comm, bounds, setting):
+    """The previews' grid (:mod:`.proxy`) on rank 0, None elsewhere or without one (collective)."""
+    from . import proxy
+
+    dims = proxy.wanted_dims(setting, piece, bounds, comm)
+    if dims is None:
+        return None
+    grid = proxy.preview_grid(piece, bounds, dims, comm)
+    return grid if comm.rank == 0 else None
+
+
+def render_preview(grid, params, progress=None):
+    """A preview of `params` from the stand-in `grid`, in this process (the direct sampler:
+    the page's sampler is the full frame's)."""
+    from ..parallel import SerialComm
+
+    options = {k: v for k, v in params.get("options", {}).items() if k == "threads"}
+    return render_frame(grid, SerialComm(), {**params, "sampler": "auto", "options": options}, progress)
+
+
 class Backend:
     """Runs the viewer's commands on `data` in this process.
 
     `cancel_inside_stages`: a cancellation may stop the core mid-stage (through
     ``_core.request_cancel``); true only in one process, where no other rank waits in a
     collective for this one.
+
+    `preview_grid`: "auto", 0 or a node count: previews rendered from the data resampled
+    on a grid (:mod:`.proxy`; "auto": tet meshes of over AUTO_MIN_TETS tets); the grid is
+    ``self.proxy`` (None: previews render the data itself).
     """
 
     cancel_inside_stages = True
 
-    def __init__(self, data):
+    def __init__(self, data, preview_grid="auto"):
         from ..parallel import SerialComm
 
         self.piece, self.comm = data, SerialComm()
         self.bounds = _bounds(data, self.comm)
         self.fields = (*data.point_data, *getattr(data, "cell_data", {}))
+        self.proxy = _stand_in(data, self.comm, self.bounds, preview_grid)
 
     def check_field(self, spec):
         """FieldError unless this process's piece has field `spec`."""
@@ -109,8 +134,10 @@ class Backend:
     def run(self, name, *args, cancelled=None):
         """The result of command `name` (`cancelled()` is asked at each stage start of a render)."""
         progress = None
-        if name == "render":
+        if name in ("render", "preview"):
             progress = self._stage_check(cancelled)
+        if name == "preview":
+            return render_preview(self.proxy, *args, progress=progress)
         return COMMANDS[name](self.piece, self.comm, *args, **({"progress": progress} if progress else {}))
 
     def _stage_check(self, cancelled):
@@ -158,10 +185,11 @@ class MPIBackend(Backend):
 
     cancel_inside_stages = False
 
-    def __init__(self, piece, comm):
+    def __init__(self, piece, comm, preview_grid="auto"):
         self.piece, self.comm = piece, ViewerMPIComm(comm.comm)
         self.bounds = _bounds(piece, self.comm)
         self.fields = (*piece.point_data, *getattr(piece, "cell_data", {}))
+        self.proxy = _stand_in(piece, self.comm, self.bounds, preview_grid)  # as follow() does
         self._closed = False
 
     def _broadcast(self, command):
@@ -169,6 +197,8 @@ class MPIBackend(Backend):
         self.comm.comm.bcast(command, root=0)
 
     def run(self, name, *args, cancelled=None):
+        if name == "preview":  # the stand-in is rank 0's alone: no other rank takes part
+            return render_preview(self.proxy, *args, progress=self._stage_check(cancelled))
         self._broadcast((name, args))
         progress = {"progress": _collective_check(self.comm, cancelled)} if name == "render" else {}
         return COMMANDS[name](self.piece, self.comm, *args, **progress)
@@ -179,12 +209,13 @@ class MPIBackend(Backend):
             self._broadcast(("quit", ()))
 
 
-def follow(piece, comm):
+def follow(piece, comm, preview_grid="auto"):
     """The command loop of ranks other than 0: run rank 0's commands on this rank's piece
-    until it says "quit". Bad input that every rank meets alike (a missing field, log of
+    until it says "quit" (`preview_grid` as rank 0's MPIBackend got it). Bad input that every rank meets alike (a missing field, log of
     values <= 0, a cancelled frame) is rank 0's to report; the loop goes on."""
     comm = ViewerMPIComm(comm.comm)
-    _bounds(piece, comm)  # the collective of MPIBackend.__init__
+    bounds = _bounds(piece, comm)  # the collectives of MPIBackend.__init__
+    _stand_in(piece, comm, bounds, preview_grid)
     while True:
         request = comm.comm.Ibarrier()
         while not request.Test():

@@ -26,7 +26,7 @@ from .. import _core
 from ..camera import Camera
 from ..errors import HybridVRError, InvalidParameterError, RenderCancelled
 from . import interaction
-from .state import COLORMAPS, ViewState, append_keyframe, scene_toml
+from .state import SETTABLE, ViewState, append_keyframe, scene_toml
 
 #: Preview image sides and samples per ray, as a fraction of the full frame's.
 PREVIEW_SCALE = 0.25
@@ -212,7 +212,7 @@ class ViewSession:
 
     def state_message(self):
         with self._cond:
-            return {"type": "state", "state": self.state.to_message(), "colormaps": list(COLORMAPS),
+            return {"type": "state", "state": self.state.to_message(), "colormaps": list(self.state.colormaps),
                     "bounds": list(self.backend.bounds)}
 
     def fitted_camera(self):
@@ -324,7 +324,8 @@ class ViewSession:
                 _core.clear_cancel_request()
                 job.running = True
             try:
-                result = self.backend.run("render", params, cancelled=lambda: job.cancelled)
+                command = "preview" if job.quality == "preview" and self.backend.proxy is not None else "render"
+                result = self.backend.run(command, params, cancelled=lambda: job.cancelled)
             except RenderCancelled:
                 self.cancelled += 1
                 return None
@@ -429,12 +430,17 @@ def _finite(message, key, positive=False):
 
 
 def default_state(backend, *, field=None, **settings):
-    """The first ViewState of `backend`'s data: its first field (or `field`), a camera
-    fitted to the data, and `settings` (ViewState's fields) as given."""
+    """The first ViewState of `backend`'s data: `field` (default: the first field that
+    is not a bookkeeping column, as render() picks), a camera fitted to the data, and
+    `settings` (ViewState's fields), each checked as a page's "set" is."""
+    from ..mesh import default_field
+
     if field is None:
         if not backend.fields:
             raise InvalidParameterError("the data has no field to show")
-        field = backend.fields[0]
+        field = default_field(backend.fields)
     backend.check_field(field)
     camera = settings.pop("camera", None) or Camera.fit(backend.bounds)
-    return ViewState(field=field, camera=camera, fields=tuple(backend.fields), **settings)
+    checked = {key: settings.pop(key) for key in SETTABLE if key in settings}
+    state = ViewState(field=field, camera=camera, fields=tuple(backend.fields), **settings)
+    return state.changed(checked)

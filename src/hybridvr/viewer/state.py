@@ -112,6 +112,9 @@ class ViewState:
     opacity_field: str | None = None
     background: tuple = (0.0, 0.0, 0.0)
     unit_distance: float | None = None
+    #: A ParaView preset (FILE.json or FILE.json:NAME) given on the command line: offered
+    #: beside COLORMAPS (a page cannot name other files).
+    preset: str | None = None
     #: More keyword arguments of :func:`hybridvr.render` (RENDER_OPTIONS), as given.
     options: dict = dataclasses.field(default_factory=dict)
 
@@ -142,10 +145,11 @@ class ViewState:
                                                 f"{', '.join(map(repr, self.fields))}")
                 new.field = value
             elif key == "colormap":
-                try:
-                    TransferFunction(colormap=value)
-                except HybridVRError as exc:
-                    raise InvalidParameterError(str(exc)) from None
+                if value != self.preset:
+                    try:
+                        TransferFunction(colormap=value)
+                    except HybridVRError as exc:
+                        raise InvalidParameterError(str(exc)) from None
                 new.colormap = value
             elif key == "opacity":
                 new.opacity = None if value in (None, "") else _opacity_points(value)
@@ -182,13 +186,28 @@ class ViewState:
                                         "placed at their log10")
         return math.log10(value)
 
+    @property
+    def colormaps(self):
+        """The colormaps a page offers: COLORMAPS and the command line's preset."""
+        return (*COLORMAPS, *([self.preset] if self.preset else []))
+
     def transfer_function(self):
-        """The :class:`~hybridvr.TransferFunction` of these settings."""
+        """The :class:`~hybridvr.TransferFunction` of these settings (a preset colormap
+        as ``hybridvr render --colormap PRESET.json`` reads it)."""
         color_range = None if self.range is None else \
             tuple(self.render_units(v, f"range {self.range[0]:g},{self.range[1]:g}") for v in self.range)
         opacity = None if self.opacity is None else \
             [(self.render_units(x, f"opacity value {x:g}"), a) for x, a in self.opacity]
         try:
+            if self.preset is not None and self.colormap == self.preset:
+                from ..cli.transfer_function import _preset_source
+
+                path, name = _preset_source(self.preset)
+                if color_range is not None:  # as render's --range: the preset's span goes there
+                    return TransferFunction.from_paraview(path, name, range=color_range, rescale=True,
+                                                          opacity=opacity, unit_distance=self.unit_distance)
+                return TransferFunction.from_paraview(path, name, log=self.log, opacity=opacity,
+                                                      unit_distance=self.unit_distance)
             return TransferFunction(colormap=self.colormap, range=color_range, opacity=opacity,
                                     unit_distance=self.unit_distance)
         except HybridVRError as exc:

@@ -60,6 +60,8 @@ if anywidget is not None:
         data : UnstructuredMesh, RectilinearGrid, CurvilinearGrid or PointCloud
         field : str, optional
             Default: the first field.
+        preview_grid : "auto", 0 or int
+            The previews' stand-in grid, as :func:`hybridvr.viewer.view` takes it.
         **settings
             The first view: camera, colormap, opacity, range, scale, samples, size,
             sampler, opacity_field, background, unit_distance (as :class:`ViewState`).
@@ -78,9 +80,9 @@ if anywidget is not None:
         _esm = _widget_module()
         _css = _static("viewer.css")
 
-        def __init__(self, data, field=None, *, size=(480, 480), samples=192, **settings):
+        def __init__(self, data, field=None, *, size=(480, 480), samples=192, preview_grid="auto", **settings):
             super().__init__()
-            backend = Backend(data)
+            backend = Backend(data, preview_grid)
             state = default_state(backend, field=field, size=size, samples=samples, **settings)
             self.session = ViewSession(backend, state, self._send_frame, self._send_message)
             self.on_msg(self._receive)
