@@ -2,12 +2,8 @@
 reads), the page's changes reach every rank, and closing the page or Ctrl-C ends every
 rank with exit status 130."""
 
-import asyncio
-import json
-import os
 import shutil
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -18,47 +14,24 @@ import pytest
 import hybridvr
 from hybridvr import Camera
 
-from _viewer import Client, png_array, small_mesh
+from _viewer import end_view, png_array, session_at, small_mesh, start_view
 
 MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
 pytestmark = pytest.mark.skipif(not Path(MPIEXEC).exists(), reason="no mpiexec (CI installs mpich)")
-VIEW = [sys.executable, "-m", "hybridvr.viewer"]
 
 
 def _start(path, ranks, *options):
-    process = subprocess.Popen([MPIEXEC, "-n", str(ranks), *VIEW, str(path), "--no-browser", "--size", "40x32",
-                                "--samples", "20", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, start_new_session=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        line = process.stdout.readline()
-        if line.startswith("http://"):
-            return process, line.strip()
-        assert line or process.poll() is None, process.stderr.read()
-    raise AssertionError("no URL within 120 s")
+    """``mpiexec -n RANKS hybridvr view PATH ...`` once it printed its URL."""
+    return start_view(str(path), "--no-browser", "--size", "40x32", "--samples", "20", *options,
+                      launcher=(MPIEXEC, "-n", str(ranks)))
 
 
 def _end(process):
-    try:
-        _, err = process.communicate(timeout=60)
-        return process.returncode, err
-    finally:
-        try:
-            os.killpg(process.pid, signal.SIGKILL)  # whatever is left of the job
-        except ProcessLookupError:
-            pass
+    return end_view(process)
 
 
 def _session(url, script):
-    import aiohttp
-
-    base, token = url.split("/?token=")
-
-    async def main():
-        async with aiohttp.ClientSession() as http:
-            async with http.ws_connect(f"{base}/ws?token={token}") as ws:
-                return await script(Client(ws))
-    return asyncio.run(main())
+    return session_at(url, lambda client, http: script(client))
 
 
 @pytest.fixture(scope="module")
@@ -72,7 +45,7 @@ def mesh_file(tmp_path_factory):
 
 def test_every_rank_renders_and_closing_the_page_ends_the_job(mesh_file):
     pytest.importorskip("mpi4py")
-    process, url = _start(mesh_file, 2, "--close-grace", "0.5")
+    process, url = _start(mesh_file, 2, "--close-grace", "0.5", "--preview-grid", "12")
     try:
         async def script(client):
             first, png = await client.next("frame")
@@ -81,9 +54,10 @@ def test_every_rank_renders_and_closing_the_page_ends_the_job(mesh_file):
             await client.send({"type": "set", "changes": {"opacity": "0:0,1:0.6"}})
             await client.send({"type": "interact", "action": "orbit", "dx": 12, "dy": 5, "width": 40,
                                "height": 32})
+            preview = await client.next("frame", where=lambda h: h["quality"] == "preview")
             moved, moved_png = await client.next("frame", where=lambda h: h["quality"] == "full" and h["id"] > 1)
-            return first, png, error, moved, moved_png
-        first, png, error, moved, moved_png = _session(url, script)
+            return first, png, error, preview, moved, moved_png
+        first, png, error, preview, moved, moved_png = _session(url, script)
     finally:
         code, err = _end(process)
     assert code == 130, err
@@ -96,6 +70,17 @@ def test_every_rank_renders_and_closing_the_page_ends_the_job(mesh_file):
     serial = hybridvr.render(data, "density", camera=Camera.from_dict(moved["camera"]), transfer_function=tf,
                              width=40, height=32, samples=20)
     np.testing.assert_array_equal(png_array(moved_png), serial.image())
+    # The preview: the stand-in grid merged from both ranks' pieces (sums in another order
+    # than one process's: a last-bit difference may move a pixel by a level).
+    from hybridvr.viewer import proxy
+
+    header, preview_png = preview
+    grid = proxy.preview_grid(data, data.bounds, proxy.grid_dims(data.bounds, 12))
+    span = data.field("density").finite_range()
+    stand_in = hybridvr.render(grid, "density", camera=Camera.from_dict(header["camera"]), width=10, height=8,
+                               samples=16, transfer_function=hybridvr.TransferFunction(range=span,
+                                                                                       opacity=[(0, 0), (1, 0.6)]))
+    assert np.abs(png_array(preview_png).astype(int) - stand_in.image().astype(int)).max() <= 2
 
 
 def test_ctrl_c_ends_every_rank(mesh_file):

@@ -299,22 +299,30 @@ class ViewSession:
             self._summary_key = key
             self.on_message(self.summary)
 
-    def _params(self, state, quality):
+    def _params(self, state, quality, stand_in=False):
         width, height = state.size
         samples = state.samples
         if quality == "preview":
             scale = self.preview_scale
             width, height = max(1, round(width * scale)), max(1, round(height * scale))
             samples = max(1, min(samples, max(16, round(samples * scale))))
+        tf = state.transfer_function()
+        if stand_in:  # the whole data's range, not the stand-in's (a little narrower)
+            lo, hi = self.summary["edges"][0], self.summary["edges"][-1]
+            if self.summary["range"][0] == self.summary["range"][1]:
+                hi = lo  # summary widened a constant field's edges; render widens it by its own rule
+            same = state.opacity_field in (None, state.field)
+            tf = state.transfer_function((lo, hi), (lo, hi) if same else None)
         return {"field": state.field, "opacity_field": state.opacity_field, "scale": state.scale,
-                "transfer_function": state.transfer_function(), "camera": state.camera, "width": width,
+                "transfer_function": tf, "camera": state.camera, "width": width,
                 "height": height, "samples": samples, "sampler": state.sampler, "background": state.background,
                 "options": state.options}
 
     def _render(self, job):
         """The frame of `job`, or None when a newer event cancelled it."""
         self._ensure_summary(job.state)
-        params = self._params(job.state, job.quality)
+        stand_in = job.quality == "preview" and self.backend.proxy is not None
+        params = self._params(job.state, job.quality, stand_in)
         start = time.monotonic()
         with _RENDER_LOCK:
             with self._cond:
@@ -324,8 +332,7 @@ class ViewSession:
                 _core.clear_cancel_request()
                 job.running = True
             try:
-                command = "preview" if job.quality == "preview" and self.backend.proxy is not None else "render"
-                result = self.backend.run(command, params, cancelled=lambda: job.cancelled)
+                result = self.backend.run("preview" if stand_in else "render", params, cancelled=lambda: job.cancelled)
             except RenderCancelled:
                 self.cancelled += 1
                 return None

@@ -191,10 +191,13 @@ class ViewState:
         """The colormaps a page offers: COLORMAPS and the command line's preset."""
         return (*COLORMAPS, *([self.preset] if self.preset else []))
 
-    def transfer_function(self):
+    def transfer_function(self, field_range=None, opacity_range=None):
         """The :class:`~hybridvr.TransferFunction` of these settings (a preset colormap
-        as ``hybridvr render --colormap PRESET.json`` reads it)."""
-        color_range = None if self.range is None else \
+        as ``hybridvr render --colormap PRESET.json`` reads it). `field_range` and
+        `opacity_range` (render units): where the colours and the default opacity ramp
+        lie without a range of their own, instead of the rendered data's ranges (a
+        preview of a stand-in takes the data's, so its colours are the full frame's)."""
+        color_range = field_range if self.range is None else \
             tuple(self.render_units(v, f"range {self.range[0]:g},{self.range[1]:g}") for v in self.range)
         opacity = None if self.opacity is None else \
             [(self.render_units(x, f"opacity value {x:g}"), a) for x, a in self.opacity]
@@ -203,12 +206,13 @@ class ViewState:
                 from ..cli.transfer_function import _preset_source
 
                 path, name = _preset_source(self.preset)
-                if color_range is not None:  # as render's --range: the preset's span goes there
+                if self.range is not None:  # as render's --range: the preset's span goes there
                     return TransferFunction.from_paraview(path, name, range=color_range, rescale=True,
                                                           opacity=opacity, unit_distance=self.unit_distance)
-                return TransferFunction.from_paraview(path, name, log=self.log, opacity=opacity,
+                return TransferFunction.from_paraview(path, name, range=field_range, log=self.log, opacity=opacity,
                                                       unit_distance=self.unit_distance)
             return TransferFunction(colormap=self.colormap, range=color_range, opacity=opacity,
+                                    opacity_range=None if opacity is not None else opacity_range,
                                     unit_distance=self.unit_distance)
         except HybridVRError as exc:
             raise InvalidParameterError(str(exc)) from None
