@@ -212,7 +212,7 @@ class _SlowBackend(Backend):
     """A Backend that says when a render reached the core (stage 1)."""
 
     def __init__(self, data):
-        super().__init__(data)
+        super().__init__(data, preview_grid=0)
         self.in_core = threading.Event()
 
     def run(self, name, *args, cancelled=None):

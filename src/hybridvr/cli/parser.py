@@ -238,7 +238,7 @@ def _add_view_parser(sub):
                         "them keeps the view)")
     g.add_argument("--preview-grid", default=None, metavar="N",
                    help="previews while the mouse moves are rendered from the data resampled on a grid of N "
-                        "nodes along its longest side (tet meshes of over 300000 tets; default auto, 0: off)")
+                        "nodes along its longest side (default auto: 64 for tet meshes of over 100000 tets; 0: off)")
     _add_field_options(view)
     _add_sampler_options(view)
     _add_view_options(_Without(view, VIEW_SKIPS))

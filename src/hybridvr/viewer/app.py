@@ -60,7 +60,7 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
         as hybridvr-demo.npz for the scene file.
     preview_grid : "auto", 0 or int
         Previews while the mouse moves are rendered from the data resampled on a grid of
-        this many nodes along its longest side ("auto": 64, for tet meshes of over 300 K
+        this many nodes along its longest side ("auto": 64, for tet meshes of over 100 K
         tets; 0: never, previews render the data itself); see :mod:`.proxy`.
     ready : callable(ViewerServer), optional
         Called once the server listens (tests use it).

@@ -17,7 +17,7 @@ import numpy as np
 
 #: Tets above which ``preview_grid="auto"`` builds the stand-in (below, a preview of the
 #: mesh itself is fast enough).
-AUTO_MIN_TETS = 300_000
+AUTO_MIN_TETS = 100_000
 #: Grid nodes along the data's longest side with ``preview_grid="auto"``.
 AUTO_NODES = 64
 #: Tets located at a time (bounds the candidate arrays: about 20 node candidates a tet).
