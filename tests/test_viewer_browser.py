@@ -131,6 +131,92 @@ def test_bad_input_is_shown_on_the_page(browser):
         assert _served(server)["state"]["samples"] == 16
 
 
+def _wait_for_state(server, check, timeout=60):
+    """The served state once `check(state)` holds."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        state = _served(server)["state"]
+        if check(state):
+            return state
+        time.sleep(0.1)
+    raise AssertionError(f"the state did not change as expected: {state}")
+
+
+def _type(browser, element_id, text):
+    """Type `text` over a text box's content, as a user does (focus, select all, type,
+    enter: the change event)."""
+    from selenium.webdriver.common.keys import Keys
+
+    box = browser.find_element("id", element_id)
+    box.click()
+    box.send_keys(Keys.CONTROL, "a")
+    box.send_keys(text)
+    browser.execute_script("arguments[0].dispatchEvent(new Event('change'))", box)
+
+
+def test_every_control_reaches_the_server_and_save_writes_the_files(browser, tmp_path):
+    import tomllib
+
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.support.ui import Select
+
+    mesh = small_mesh()
+    with running_viewer(mesh, size=SIZE, samples=32, save_dir=tmp_path) as (server, _):
+        browser.get(server.url)
+        shown = _wait_for_full_frame(browser)
+        # The opacity editor: a click at (x, y) of the 280 x 120 canvas (6 px padding) adds
+        # the point (value at x over the histogram's range, opacity at y).
+        lo, hi = (float(v) for v in (mesh.field("density").values.min(), mesh.field("density").values.max()))
+        editor = browser.find_element("id", "opacity-editor")
+        ActionChains(browser).move_to_element_with_offset(editor, 134 - 140, 60 - 60).click().perform()
+        state = _wait_for_state(server, lambda s: s["opacity"] is not None)
+        value, alpha = lo + (134 - 6) / 268 * (hi - lo), (120 - 6 - 60) / 108
+        assert [p[0] for p in state["opacity"]] == pytest.approx([lo, value, hi], abs=(hi - lo) / 268)
+        assert [p[1] for p in state["opacity"]] == pytest.approx([0.0, alpha, 1.0], abs=1 / 108)
+        shown = _wait_for_full_frame(browser, shown)
+        Select(browser.find_element("id", "colormap")).select_by_visible_text("magma")
+        _wait_for_state(server, lambda s: s["colormap"] == "magma")
+        Select(browser.find_element("id", "field")).select_by_visible_text("region")
+        _wait_for_state(server, lambda s: s["field"] == "region" and s["opacity"] is None)
+        Select(browser.find_element("id", "field")).select_by_visible_text("density")
+        _wait_for_state(server, lambda s: s["field"] == "density")
+        shown = _wait_for_full_frame(browser, shown)  # the summary of density is back on the page
+        _type(browser, "range-hi", "0.7")  # the other end: the field's
+        _wait_for_state(server, lambda s: s["range"] == pytest.approx([lo, 0.7]))
+        _type(browser, "range-lo", "0.1")
+        _wait_for_state(server, lambda s: s["range"] == [0.1, 0.7])
+        Select(browser.find_element("id", "scale")).select_by_visible_text("log")
+        _wait_for_state(server, lambda s: s["scale"] == "log")
+        Select(browser.find_element("id", "sampler")).select_by_visible_text("kernel")
+        _wait_for_state(server, lambda s: s["sampler"] == "kernel")
+        _type(browser, "samples", "20")
+        _type(browser, "width", "120")
+        _type(browser, "height", "90")
+        state = _wait_for_state(server, lambda s: s["size"] == [120, 90] and s["samples"] == 20)
+        shown = _wait_for_full_frame(browser, shown)
+        frame = browser.find_element("id", "frame")
+        assert (frame.size["width"], frame.size["height"]) == (120, 90)
+        browser.find_element("id", "reset").click()
+        camera = Camera.from_dict(state["camera"])
+        fitted = Camera.fit(mesh.bounds, direction=camera.direction_of_projection, view_up=camera.view_up)
+        _wait_for_state(server, lambda s: np.allclose(s["camera"]["position"], fitted.position, atol=1e-9))
+        _type(browser, "save-name", "clicked")
+        browser.find_element("id", "save").click()
+        from selenium.webdriver.support.ui import WebDriverWait
+
+        message = browser.find_element("id", "message")
+        WebDriverWait(browser, 120).until(lambda d: message.is_displayed() and "saved" in message.text)
+    scene = tomllib.loads((tmp_path / "clicked.toml").read_text())
+    assert (scene["colormap"], scene["scale"], scene["sampler"], scene["size"], scene["samples"]) == \
+        ("magma", "log", "kernel", "120x90", 20)
+    assert scene["range"] == [0.1, 0.7] and scene["camera"] == "clicked.camera.json"
+    assert png_array((tmp_path / "clicked.png").read_bytes()).shape == (90, 120, 3)
+    saved = Camera.from_dict(json.loads((tmp_path / "clicked.camera.json").read_text()))
+    np.testing.assert_allclose(saved.position, fitted.position, atol=1e-9)
+
+
 # The widget's JavaScript in the same browser: its ES module rendered into a page with a
 # stand-in for anywidget's model that carries messages to and from the Python widget.
 MOCK_MODEL = """

@@ -196,6 +196,7 @@ class ViewSession:
                 if isinstance(changes, dict) and "field" in changes and isinstance(changes["field"], str):
                     self.backend.check_field(changes["field"])
                 self.state = self.state.changed(changes)
+            self.on_message(self.state_message())  # every page's controls show the checked settings
             self._request("full")
         elif kind == "save":
             name = message.get("name") or "view"

@@ -27,18 +27,21 @@ function hybridvrViewer(root, transport) {
     select.value = current;
   }
 
+  // A text box being typed in keeps its text (the state may come back while typing).
+  const put = (id, value) => { const el = $(id); if (el !== document.activeElement) el.value = value; };
+
   function applyState(s) {
     state = s;
     setOptions($("field"), s.fields.length ? s.fields : [s.field], s.field);
     setOptions($("colormap"), colormaps, s.colormap);
     $("scale").value = s.scale;
     $("sampler").value = s.sampler;
-    $("samples").value = s.samples;
-    $("width").value = s.size[0];
-    $("height").value = s.size[1];
-    $("range-lo").value = s.range ? s.range[0] : "";
-    $("range-hi").value = s.range ? s.range[1] : "";
-    $("opacity").value = s.opacity ? s.opacity.map((p) => `${+p[0].toPrecision(6)}:${+p[1].toFixed(4)}`).join(",") : "";
+    put("samples", s.samples);
+    put("width", s.size[0]);
+    put("height", s.size[1]);
+    put("range-lo", s.range ? s.range[0] : "");
+    put("range-hi", s.range ? s.range[1] : "");
+    put("opacity", s.opacity ? s.opacity.map((p) => `${+p[0].toPrecision(6)}:${+p[1].toFixed(4)}`).join(",") : "");
     frame.style.width = s.size[0] + "px";
     frame.style.height = s.size[1] + "px";
     showCamera(s.camera);
@@ -83,6 +86,10 @@ function hybridvrViewer(root, transport) {
       frame.dataset.quality = header.quality;
     };
     frame.src = url;
+    if (header.quality === "full") {  // a preview is smaller: it is shown at the full frame's size
+      frame.style.width = header.width + "px";
+      frame.style.height = header.height + "px";
+    }
     status.textContent = `${header.quality} ${header.width}x${header.height} - ${header.seconds.toFixed(3)} s ` +
       `after the event (render ${header.render_seconds.toFixed(3)} s) - frame ${header.id}`;
     if (state) { state.camera = header.camera; }
@@ -159,8 +166,10 @@ function hybridvrViewer(root, transport) {
   }
   for (const id of ["range-lo", "range-hi"]) {
     $(id).addEventListener("change", () => {
+      // One side typed, the other empty: the empty one is the field's end there.
       const lo = $("range-lo").value.trim(), hi = $("range-hi").value.trim();
-      set({ range: lo === "" && hi === "" ? null : [lo, hi] });
+      const [flo, fhi] = summary ? summary.range : ["", ""];
+      set({ range: lo === "" && hi === "" ? null : [lo === "" ? flo : lo, hi === "" ? fhi : hi] });
     });
   }
   $("opacity").addEventListener("change", (e) => set({ opacity: e.target.value.trim() || null }));
