@@ -89,6 +89,31 @@ def test_no_file_shows_the_demo_and_ctrl_c_exits_130(tmp_path):
     np.testing.assert_array_equal(png_array(png), png_array((tmp_path / "demo.png").read_bytes()))
 
 
+def test_the_browser_opens_the_url_unless_no_browser(tmp_path, mesh_file):
+    import sys
+
+    opened = tmp_path / "opened.txt"
+    # webbrowser (Python's, which the viewer calls) runs $BROWSER with the URL for %s.
+    browser = f"{sys.executable} -c \"import sys; open(sys.argv[1], 'w').write(sys.argv[2])\" {opened} %s"
+    with viewing(str(mesh_file), *SMALL, env={"BROWSER": browser}) as (process, url):
+        for _ in range(600):
+            if opened.exists() and opened.read_text():
+                break
+            time.sleep(0.1)
+        assert opened.read_text() == url
+        process.send_signal(signal.SIGINT)
+        code, err = end_view(process)
+    assert code == 130, err
+    opened.unlink()
+    with viewing(str(mesh_file), "--no-browser", *SMALL, env={"BROWSER": browser}) as (process, url):
+        async def script(client, http):
+            return await client.next("frame")  # by then the browser would have been opened
+        session_at(url, script)
+        process.send_signal(signal.SIGINT)
+        code, err = end_view(process)
+    assert code == 130 and not opened.exists()
+
+
 #: Render options given to both hybridvr view and hybridvr render.
 LOOK = ["--field", "density", "--colormap", "magma", "--opacity", "10%:0,60%:0.3,90%:0.8", "--range", "0.05,0.9",
         "--azimuth", "30", "--elevation", "-10", "--zoom", "1.2", "--background", "0.1,0.1,0.2",

@@ -1,9 +1,10 @@
 """hybridvr view under mpiexec: rank 0 serves, every rank renders its piece (per-rank
-reads), the page's changes reach every rank, and closing the page or Ctrl-C ends every
-rank with exit status 130."""
+reads; the demo split), the page's changes reach every rank, and closing the page or
+Ctrl-C ends every rank with exit status 130."""
 
 import shutil
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -14,7 +15,7 @@ import pytest
 import hybridvr
 from hybridvr import Camera
 
-from _viewer import end_view, png_array, session_at, small_mesh, start_view
+from _viewer import HYBRIDVR, end_view, png_array, session_at, small_mesh, start_view
 
 MPIEXEC = shutil.which("mpiexec") or str(Path(sys.executable).parent / "mpiexec")
 pytestmark = pytest.mark.skipif(not Path(MPIEXEC).exists(), reason="no mpiexec (CI installs mpich)")
@@ -83,15 +84,22 @@ def test_every_rank_renders_and_closing_the_page_ends_the_job(mesh_file):
     assert np.abs(png_array(preview_png).astype(int) - stand_in.image().astype(int)).max() <= 2
 
 
-def test_ctrl_c_ends_every_rank(mesh_file):
+def test_the_demo_on_every_rank_and_ctrl_c_ends_every_rank(tmp_path):
     pytest.importorskip("mpi4py")
-    process, url = _start(mesh_file, 2)
+    process, url = start_view("--no-browser", "--tets", "3000", "--size", "40x32", "--samples", "20",
+                              launcher=(MPIEXEC, "-n", "2"))
 
     async def script(client):
         return await client.next("frame")
-    _session(url, script)
-    sent = time.monotonic()
-    process.send_signal(signal.SIGINT)  # as Ctrl-C in a terminal: mpiexec passes it on to every rank
-    code, err = _end(process)
+    try:
+        _, png = _session(url, script)
+        sent = time.monotonic()
+        process.send_signal(signal.SIGINT)  # as Ctrl-C in a terminal: mpiexec passes it on to every rank
+    finally:
+        code, err = _end(process)
     assert code == 130, err
     assert time.monotonic() - sent < 30
+    run = subprocess.run([*HYBRIDVR, "demo", "--tets", "3000", "--size", "40x32", "--samples", "20", "-o",
+                          str(tmp_path / "demo.png")], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    np.testing.assert_array_equal(png_array(png), png_array((tmp_path / "demo.png").read_bytes()))

@@ -1,11 +1,9 @@
 """hybridvr view's server through a real HTTP and websocket client (aiohttp): the token,
 403s, the loopback bind, the message protocol, bad input, cancellation, saving."""
 
-import asyncio
 import json
 import re
 import subprocess
-import sys
 import threading
 
 import numpy as np
@@ -17,13 +15,11 @@ from hybridvr.errors import InvalidParameterError, RenderCancelled
 from hybridvr.viewer import interaction, server as viewer_server
 from hybridvr.viewer.backend import Backend
 
-from _viewer import png_array, running_viewer, small_mesh, with_client
+from _viewer import HYBRIDVR, png_array, running_viewer, small_mesh, with_client
 
 aiohttp = pytest.importorskip("aiohttp")  # in the test extra: CI has it
 
 SMALL = {"size": (48, 40), "samples": 24}
-#: The hybridvr command, run by this Python.
-HYBRIDVR = [sys.executable, "-c", "import sys; from hybridvr.cli import main; sys.exit(main(sys.argv[1:]))"]
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ from .. import errors
 from .data import READER_OPTIONS, _launcher_comm, crop, load_file
 from .options import DEFAULTS
 from .transfer_function import _preset_source, _Ranges
-from .view import DEMO_ZOOM, _camera, _global_bounds
+from .view import _camera, _global_bounds
 
 #: render() options that ``view`` passes on (and writes into saved scenes) when not the default.
 PASSED_OPTIONS = ("small_elements", "large_element_samples", "kernel", "threads", "max_memory")
