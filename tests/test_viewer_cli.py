@@ -162,6 +162,37 @@ def test_render_options_reach_the_frame_and_save_round_trips_through_the_cli(mes
     np.testing.assert_array_equal(png_array(png), png_array((tmp_path / "second.png").read_bytes()))
 
 
+def test_a_preset_colormap_is_renders_and_the_page_offers_it(mesh_file, tmp_path):
+    import json
+
+    preset = tmp_path / "two.json"
+    preset.write_text(json.dumps([{"Name": "two", "RGBPoints": [0, 1, 0.2, 0, 0.5, 0.1, 0.9, 0.1, 1, 0, 0.3, 1]}]))
+    other = tmp_path / "other.json"
+    other.write_text(preset.read_text())
+    with viewing(str(mesh_file), "--no-browser", "--colormap", str(preset), "--close-grace", "0.3", *SMALL) \
+            as (process, url):
+        async def script(client, http):
+            state = await client.next("state")
+            first, png = await client.next("frame")
+            await client.send({"type": "set", "changes": {"colormap": str(other)}})  # no other file from a page
+            error = await client.next("error")
+            await client.send({"type": "set", "changes": {"colormap": "viridis"}})
+            await client.next("frame", where=lambda h: h["id"] > first["id"])
+            await client.send({"type": "set", "changes": {"colormap": state["state"]["colormap"]}})
+            again = await client.next("frame", where=lambda h: h["id"] > first["id"] + 1)
+            return state, png, error, again
+        state, png, error, again = session_at(url, script)
+        code, err = end_view(process)
+    assert code == 130, err
+    assert state["state"]["colormap"] == str(preset.resolve()) and str(preset.resolve()) in state["colormaps"]
+    assert "unknown colormap name" in error["message"]
+    run = _cli("render", mesh_file, "--colormap", preset, *SMALL, "-o", tmp_path / "render.png")
+    assert run.returncode == 0, run.stderr
+    reference = png_array((tmp_path / "render.png").read_bytes())
+    np.testing.assert_array_equal(png_array(png), reference)
+    np.testing.assert_array_equal(png_array(again[1]), reference)
+
+
 @pytest.mark.parametrize("arguments, message", [
     (["--port", "70000"], "--port '70000': expected an integer from 0 (a free port) to 65535"),
     (["--field", "nope"], "field 'nope' not found"),

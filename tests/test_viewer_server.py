@@ -363,6 +363,7 @@ def test_trackball_moves_the_camera_as_vtk_does(dx, dy, parallel):
 
 
 @pytest.mark.parametrize("name", ["hybridvr.viewer.interaction", "hybridvr.viewer.state", "hybridvr.viewer.session",
+                                  "hybridvr.viewer.proxy",
                                   "hybridvr.viewer.server", "hybridvr.viewer.widget"])
 def test_docstring_examples(name):
     import doctest
