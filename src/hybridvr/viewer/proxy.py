@@ -118,9 +118,9 @@ def preview_grid(mesh, bounds, dims, comm=None):
     >>> points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float)
     >>> tet = hybridvr.UnstructuredMesh(points, {"tetra": [[0, 1, 2, 3]]}, point_data={"x": points[:, 0]})
     >>> grid = preview_grid(tet, tet.bounds, (3, 3, 3))
-    >>> grid.point_data["x"][:3]  # the nodes x = 0, 0.5, 1 on the tet's edge along x
+    >>> grid.point_data["x"][:, 0, 0]  # the nodes x = 0, 0.5, 1 on the tet's edge along x
     array([0. , 0.5, 1. ])
-    >>> bool(np.isnan(grid.point_data["x"][-1]))  # (1, 1, 1) is outside the tet
+    >>> bool(np.isnan(grid.point_data["x"][2, 2, 2]))  # (1, 1, 1) is outside the tet
     True
     """
     from ..rectilinear import RectilinearGrid
