@@ -1,11 +1,9 @@
 """hybridvr view's server through a real HTTP and websocket client (aiohttp): the token,
 403s, the loopback bind, the message protocol, bad input, cancellation, saving."""
 
-import asyncio
 import json
 import re
 import subprocess
-import sys
 import threading
 
 import aiohttp  # in the test extra: a plain import (missing = failure, not a skip)
@@ -18,11 +16,9 @@ from hybridvr.errors import InvalidParameterError, RenderCancelled
 from hybridvr.viewer import interaction, server as viewer_server
 from hybridvr.viewer.backend import Backend
 
-from _viewer import png_array, running_viewer, small_mesh, with_client
+from _viewer import HYBRIDVR, png_array, running_viewer, small_mesh, with_client
 
 SMALL = {"size": (48, 40), "samples": 24}
-#: The hybridvr command, run by this Python.
-HYBRIDVR = [sys.executable, "-c", "import sys; from hybridvr.cli import main; sys.exit(main(sys.argv[1:]))"]
 
 
 @pytest.fixture(scope="module")
@@ -211,7 +207,7 @@ class _SlowBackend(Backend):
     """A Backend that says when a render reached the core (stage 1)."""
 
     def __init__(self, data):
-        super().__init__(data)
+        super().__init__(data, preview_grid=0)
         self.in_core = threading.Event()
 
     def run(self, name, *args, cancelled=None):
@@ -365,6 +361,7 @@ def test_trackball_moves_the_camera_as_vtk_does(dx, dy, parallel):
 
 
 @pytest.mark.parametrize("name", ["hybridvr.viewer.interaction", "hybridvr.viewer.state", "hybridvr.viewer.session",
+                                  "hybridvr.viewer.proxy",
                                   "hybridvr.viewer.server", "hybridvr.viewer.widget"])
 def test_docstring_examples(name):
     import doctest

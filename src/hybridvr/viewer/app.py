@@ -31,7 +31,8 @@ def demo_dataset(tets=DEMO_TETS):
 
 
 def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, token=None, source_file=None,
-         scene_extra=None, save_dir=".", close_grace=3.0, zoom=1.0, ready=None, out=None, **settings):
+         scene_extra=None, save_dir=".", close_grace=3.0, zoom=1.0, demo_data=None, preview_grid="auto",
+         ready=None, out=None, **settings):
     """Serve `data` (None: the demo data set) until the page closes or Ctrl-C; returns the
     exit status (130 for both, as the shell reports an interrupted command).
 
@@ -54,6 +55,13 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
         More keys for saved scene files (the reader options).
     zoom : float
         Zoom of the first camera (and of "reset") after fitting it to the data.
+    demo_data : data set, optional
+        The whole demo data set when `data` is (a piece of) it: the first save writes it
+        as hybridvr-demo.npz for the scene file.
+    preview_grid : "auto", 0 or int
+        Previews while the mouse moves are rendered from the data resampled on a grid of
+        this many nodes along its longest side ("auto": 64, for tet meshes of over 100 K
+        tets; 0: never, previews render the data itself); see :mod:`.proxy`.
     ready : callable(ViewerServer), optional
         Called once the server listens (tests use it).
     **settings
@@ -62,20 +70,19 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
     """
     out = out or sys.stdout
     several = comm is not None and comm.size > 1
-    demo = None
     if data is None:
         data, look, zoom = demo_dataset()
-        demo = data if not several or comm.rank == 0 else None
+        demo_data = data
         if several:  # every rank built the same mesh: each renders its share
             data = data.split(comm.size)[comm.rank]
         settings = {**look, **{k: v for k, v in settings.items() if v is not None}}
     if several and comm.rank != 0:
         try:
-            follow(data, comm)
+            follow(data, comm, preview_grid)
         except KeyboardInterrupt:
             comm.comm.Abort(130)
         return 130
-    backend = MPIBackend(data, comm) if several else Backend(data)
+    backend = MPIBackend(data, comm, preview_grid) if several else Backend(data, preview_grid)
     settings = {k: v for k, v in settings.items() if v is not None}
     settings.setdefault("size", VIEW_SIZE)
     settings.setdefault("samples", VIEW_SAMPLES)
@@ -87,7 +94,7 @@ def view(data=None, *, comm=None, host="127.0.0.1", port=0, open_browser=True, t
 
     def make_session(on_frame, on_message, on_interrupt):
         return ViewSession(backend, state, on_frame, on_message, save_dir=save_dir, source_file=source_file,
-                           scene_extra=scene_extra, demo_data=demo, reset_zoom=zoom, on_interrupt=on_interrupt)
+                           scene_extra=scene_extra, demo_data=demo_data, reset_zoom=zoom, on_interrupt=on_interrupt)
 
     def started(server):
         print(server.url, file=out, flush=True)

@@ -26,7 +26,7 @@ from .. import _core
 from ..camera import Camera
 from ..errors import HybridVRError, InvalidParameterError, RenderCancelled
 from . import interaction
-from .state import COLORMAPS, ViewState, append_keyframe, scene_toml
+from .state import SETTABLE, ViewState, append_keyframe, scene_toml
 
 #: Preview image sides and samples per ray, as a fraction of the full frame's.
 PREVIEW_SCALE = 0.25
@@ -196,6 +196,7 @@ class ViewSession:
                 if isinstance(changes, dict) and "field" in changes and isinstance(changes["field"], str):
                     self.backend.check_field(changes["field"])
                 self.state = self.state.changed(changes)
+            self.on_message(self.state_message())  # every page's controls show the checked settings
             self._request("full")
         elif kind == "save":
             name = message.get("name") or "view"
@@ -212,7 +213,7 @@ class ViewSession:
 
     def state_message(self):
         with self._cond:
-            return {"type": "state", "state": self.state.to_message(), "colormaps": list(COLORMAPS),
+            return {"type": "state", "state": self.state.to_message(), "colormaps": list(self.state.colormaps),
                     "bounds": list(self.backend.bounds)}
 
     def fitted_camera(self):
@@ -299,22 +300,30 @@ class ViewSession:
             self._summary_key = key
             self.on_message(self.summary)
 
-    def _params(self, state, quality):
+    def _params(self, state, quality, stand_in=False):
         width, height = state.size
         samples = state.samples
         if quality == "preview":
             scale = self.preview_scale
             width, height = max(1, round(width * scale)), max(1, round(height * scale))
             samples = max(1, min(samples, max(16, round(samples * scale))))
+        tf = state.transfer_function()
+        if stand_in:  # the whole data's range, not the stand-in's (a little narrower)
+            lo, hi = self.summary["edges"][0], self.summary["edges"][-1]
+            if self.summary["range"][0] == self.summary["range"][1]:
+                hi = lo  # summary widened a constant field's edges; render widens it by its own rule
+            same = state.opacity_field in (None, state.field)
+            tf = state.transfer_function((lo, hi), (lo, hi) if same else None)
         return {"field": state.field, "opacity_field": state.opacity_field, "scale": state.scale,
-                "transfer_function": state.transfer_function(), "camera": state.camera, "width": width,
+                "transfer_function": tf, "camera": state.camera, "width": width,
                 "height": height, "samples": samples, "sampler": state.sampler, "background": state.background,
                 "options": state.options}
 
     def _render(self, job):
         """The frame of `job`, or None when a newer event cancelled it."""
         self._ensure_summary(job.state)
-        params = self._params(job.state, job.quality)
+        stand_in = job.quality == "preview" and self.backend.proxy is not None
+        params = self._params(job.state, job.quality, stand_in)
         start = time.monotonic()
         with _RENDER_LOCK:
             with self._cond:
@@ -324,7 +333,7 @@ class ViewSession:
                 _core.clear_cancel_request()
                 job.running = True
             try:
-                result = self.backend.run("render", params, cancelled=lambda: job.cancelled)
+                result = self.backend.run("preview" if stand_in else "render", params, cancelled=lambda: job.cancelled)
             except RenderCancelled:
                 self.cancelled += 1
                 return None
@@ -429,12 +438,17 @@ def _finite(message, key, positive=False):
 
 
 def default_state(backend, *, field=None, **settings):
-    """The first ViewState of `backend`'s data: its first field (or `field`), a camera
-    fitted to the data, and `settings` (ViewState's fields) as given."""
+    """The first ViewState of `backend`'s data: `field` (default: the first field that
+    is not a bookkeeping column, as render() picks), a camera fitted to the data, and
+    `settings` (ViewState's fields), each checked as a page's "set" is."""
+    from ..mesh import default_field
+
     if field is None:
         if not backend.fields:
             raise InvalidParameterError("the data has no field to show")
-        field = backend.fields[0]
+        field = default_field(backend.fields)
     backend.check_field(field)
     camera = settings.pop("camera", None) or Camera.fit(backend.bounds)
-    return ViewState(field=field, camera=camera, fields=tuple(backend.fields), **settings)
+    checked = {key: settings.pop(key) for key in SETTABLE if key in settings}
+    state = ViewState(field=field, camera=camera, fields=tuple(backend.fields), **settings)
+    return state.changed(checked)
