@@ -22,7 +22,7 @@ void TileCompositor::begin(int tile, unsigned quarters) {
     for (int x = 0; x < kTileSize; ++x) {
       const int p = y * kTileSize + x, w = tx0_ + x, h = ty0_ + y;
       rays_.red[p] = rays_.green[p] = rays_.blue[p] = rays_.alpha[p] = rays_.exponent[p] = 0.0f;
-      rays_.ray_end[p] = 0;
+      rays_.ray_end[p] = rays_.ray_begin[p] = 0;
       const bool on_image = w < frame_.width && h < frame_.height && (quarters & quarter_bit(x, y));
       if (!on_image) continue;
       const double cos_theta = frame_.cos_theta(w, h);
@@ -35,6 +35,12 @@ void TileCompositor::begin(int tile, unsigned quarters) {
           last = 0;
           while (last < frame_.samples && frame_.slice_z(last) / cos_theta < depth) ++last;
         }
+      }
+      if (o_.slice_range) {
+        const int32_t* run = o_.slice_range + 2 * (int64_t(h) * frame_.width + w);
+        rays_.ray_begin[p] = std::max(run[0], 0);
+        last = std::min(last, int(run[1]));
+        if (last <= rays_.ray_begin[p]) last = 0;  // the planes keep nothing of this ray
       }
       rays_.ray_end[p] = last;
       active_ += last > 0;

@@ -20,6 +20,9 @@ struct CompositeOptions {
   /// Optional (height, width) distances along each ray to opaque geometry (inf: none);
   /// samples at or beyond it are dropped.
   const double* background_depth = nullptr;
+  /// Optional (height, width, 2) runs of slices [first, last) to composite per ray (clip
+  /// planes, hybridvr.clip); the others are dropped as if never sampled.
+  const int32_t* slice_range = nullptr;
   /// Kernel stores (DESIGN "Kernel-based sampling"): the channel holding sum(w), or -1
   /// for a store of values. Then value_c = total_c / sum(w) + value_offset[c], a sample
   /// with sum(w) <= 0 is empty, and the table opacity a (before the opacity correction)

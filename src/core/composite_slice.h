@@ -26,6 +26,7 @@ struct TileRays {
   alignas(64) float alpha[kSliceRays];     // accumulated opacity A
   alignas(64) float exponent[kSliceRays];  // ray segment length / unit distance
   alignas(64) int32_t ray_end[kSliceRays];  // slices >= this are not composited (0: done)
+  alignas(64) int32_t ray_begin[kSliceRays];  // slices < this are not composited (clip planes)
 };
 
 /// One slice of one tile in the store: kSliceRays floats per plane.

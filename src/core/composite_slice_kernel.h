@@ -105,7 +105,7 @@ void classify(const SlicePlanes& planes, int s, const SliceTables& t, const Kern
   vint composited = splat_int(0), nans = splat_int(0), any_exact = splat_int(0), any_present = splat_int(0);
   for (int p = 0; p < kSliceRays; p += kLanes) {
     const vint present_marker = (vint)(load<vuint>(planes.marker + p) != 0xFFFFFFFFu);
-    const vint live = load<vint>(rays.ray_end + p) > s;
+    const vint live = (load<vint>(rays.ray_end + p) > s) & (load<vint>(rays.ray_begin + p) <= s);
     vint present = present_marker & live;
     if (!any_lane(present)) {  // most lanes of a sparse store: nothing to look up
       const vfloat zero = splat(0.0f);

@@ -34,6 +34,8 @@ class Scene:
     world_basis: np.ndarray  # (4, 3) eye - reference, right, up, forward
     kernel: dict = None  # kernel sampler settings (None for the other samplers)
     infinity_stand_ins: tuple = ()  # per field spec, the finite (low, high) sampled for -inf and +inf
+    slice_range: object = None  # (H, W, 2) int32 slices [first, last) the clip planes keep, or None
+    background_image: object = None  # (H, W, 3) under the volume (with any outline drawn in), or None
 
     @property
     def opacity_channel(self):
@@ -299,7 +301,7 @@ class RankFrame:
         rgba, stats = _core.composite(
             self.store, s.core_frame, s.tables.color_table, s.tables.color_domain, s.tables.opacity_table,
             s.tables.opacity_domain, 0, s.opacity_channel, s.unit_distance, s.early_termination,
-            s.background_depth, own_tiles, works=works, quarters=quarters, **kernel)
+            s.background_depth, own_tiles, works=works, quarters=quarters, slice_range=s.slice_range, **kernel)
         self.stats["samples_stage3"] += stats["samples_written"]
         self.stats["samples_overlapping"] += stats["overlapping_writes"]
         self.stats["kernel_updates"] += stats["kernel_updates"]

@@ -20,6 +20,8 @@ from ._image_partition import image_partition
 from ._memory import parse_bytes, stage1_budget
 from ._scheme import RankFrame, Scene, assemble, exchange, nearest_stage3
 from ._stats import collect_stats
+from .clip import check_clip_planes, clip_slice_range
+from .overlay import check_line_color, outline_segments, with_lines
 from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError, TransferFunctionWarning
 from .parallel import as_comm
@@ -111,7 +113,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
            background_depth=None, large_element_samples=100, small_elements="drop", early_termination=0.995,
            threads=None, progress=None, comm=None, kernel="paper", kernel_epsilon=0.1, kernel_min_radius=None,
-           kernel_boundary_weight=0.5, max_memory=None, force=False):
+           kernel_boundary_weight=0.5, max_memory=None, force=False, clip_planes=None, outline=None):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
     Parameters
@@ -190,6 +192,15 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     force : bool
         Allow more than 100000 samples per ray (up to 2**24). Off by default, as such
         counts are usually a typo and cost time and memory in proportion.
+    clip_planes : list of (origin, normal), optional
+        Each plane keeps the half-space its normal points into (VTK's volume-mapper
+        clipping planes); several keep their intersection. The cut is exact at the
+        samples: a sample at p is composited only if ``(p - origin) . normal >= 0`` for
+        every plane (see :mod:`hybridvr.clip`), whatever the data kind, sampler or ranks.
+    outline : bool or (3,) float in [0, 1], optional
+        Draw the data's bounding box as lines (True: white, or this colour) with depth:
+        an edge in front of the volume hides it, one behind it is seen through it (see
+        :mod:`hybridvr.overlay`; the lines join `background_image`/`background_depth`).
     comm : hybridvr.parallel.Comm, optional
         Ranks to render with (default :class:`~hybridvr.parallel.SerialComm`). With
         ``SimulatedComm(P)`` the data set is split into P pieces (``data.split(P)``) or
@@ -234,6 +245,8 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     max_memory = parse_bytes(max_memory, "max_memory") if max_memory is not None else None
     background, background_image, background_depth = _check_background(
         background, background_image, background_depth, width, height)
+    clip_planes = check_clip_planes(clip_planes)
+    outline = check_line_color(outline, "outline")
 
     comm = as_comm(comm)
     with comm.failures_end_the_job():
@@ -241,12 +254,13 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
                        opacity_field=opacity_field, background=background, background_image=background_image,
                        background_depth=background_depth, large_element_samples=large_element_samples,
                        small_elements=small_elements, early_termination=early_termination, threads=threads,
-                       progress=progress, kernel_options=kernel_options, max_memory=max_memory)
+                       progress=progress, kernel_options=kernel_options, max_memory=max_memory,
+                       clip_planes=clip_planes, outline=outline)
 
 
 def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, opacity_field, background, background_image,
             background_depth, large_element_samples, small_elements, early_termination, threads, progress,
-            kernel_options, max_memory):
+            kernel_options, max_memory, clip_planes=(), outline=None):
     pieces, piece_sampler = _local_pieces(data, comm, sampler)
     seconds = _Stopwatch(progress)
     with seconds.stage("scene"):
@@ -255,7 +269,9 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
             height=height, samples=samples, large_element_samples=large_element_samples, piece_sampler=piece_sampler,
             kernel_options=kernel_options,
             nearest=small_elements == "nearest", early_termination=float(early_termination),
-            background_depth=background_depth)
+            background_depth=background_depth, clip_planes=clip_planes, outline=outline,
+            background_image=background_image, background=background)
+        background_image = scene.background_image
         ranks = [RankFrame(r, piece, scene, first_ids[r]) for r, piece in zip(comm.local_ranks, pieces)]
 
     with _threads(threads):
@@ -342,7 +358,7 @@ def _finite_range_of(values):
 
 
 def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height, samples, kernel_options,
-                **options):
+                clip_planes=(), outline=None, background_image=None, background=(0.0, 0.0, 0.0), **options):
     """Everything data-dependent, reduced over all pieces before sampling (DESIGN
     "Determinism"): bounds, field ranges, element ids, camera, near/far, unit distance."""
     color = pieces[0].field(field)
@@ -365,6 +381,10 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     first_ids = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     camera = camera if camera is not None else Camera.fit(bounds, aspect=width / height)
     frame = camera.frame(bounds, width, height, samples, force=True)  # samples checked by render
+    if outline is not None:  # the box's lines join the background image and depth
+        background_image, options["background_depth"] = with_lines(
+            frame, outline_segments(bounds), outline, background_image=background_image,
+            background_depth=options["background_depth"], background=background)
     tables = tf.tables(ranges[0], ranges[-1])
     if comm.is_root():  # the ranges are global: one warning per job, not per rank
         for message in misses_the_data(tf, ranges[0], ranges[-1], field=color_spec, opacity_field=opacity_spec):
@@ -379,7 +399,8 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
             kernel["point_radius"] = _default_point_radius(comm, pieces, first_ids)
     scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
                   field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, kernel=kernel,
-                  infinity_stand_ins=tuple(infinity_stand_ins(lo, hi) for lo, hi in ranges), **options)
+                  infinity_stand_ins=tuple(infinity_stand_ins(lo, hi) for lo, hi in ranges),
+                  slice_range=clip_slice_range(frame, clip_planes), background_image=background_image, **options)
     return scene, first_ids, camera
 
 

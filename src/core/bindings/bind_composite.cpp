@@ -53,7 +53,8 @@ nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, co
                           std::optional<CArray<int32_t, nb::ndim<1>>> tiles, int weight_channel, double fade_weight,
                           const std::vector<double>& value_offsets,
                           std::optional<std::vector<const Stage3Work*>> works,
-                          std::optional<CArray<uint8_t, nb::ndim<1>>> quarters) {
+                          std::optional<CArray<uint8_t, nb::ndim<1>>> quarters,
+                          std::optional<CArray<int32_t, nb::ndim<3>>> slice_range) {
   const SampleStore& store = store_arg;
   SampleStore* writable = &store_arg;
   const Frame frame = frame_from_dict(frame_dict);
@@ -73,6 +74,12 @@ nb::tuple composite_store(SampleStore& store_arg, const nb::dict& frame_dict, co
     if (background_depth->shape(0) != size_t(frame.height) || background_depth->shape(1) != size_t(frame.width))
       throw std::invalid_argument("composite: background_depth must be (height, width)");
     o.background_depth = background_depth->data();
+  }
+  if (slice_range) {
+    if (slice_range->shape(0) != size_t(frame.height) || slice_range->shape(1) != size_t(frame.width) ||
+        slice_range->shape(2) != 2)
+      throw std::invalid_argument("composite: slice_range must be (height, width, 2)");
+    o.slice_range = slice_range->data();
   }
   std::vector<int32_t> tile_list;
   if (tiles) tile_list.assign(tiles->data(), tiles->data() + tiles->size());
@@ -136,14 +143,15 @@ void bind_composite(nb::module_& m) {
         nb::arg("background_depth").none() = nb::none(), nb::arg("tiles").none() = nb::none(), nb::kw_only(),
         nb::arg("weight_channel") = -1, nb::arg("fade_weight") = 0.0,
         nb::arg("value_offsets") = std::vector<double>(), nb::arg("works").none() = nb::none(),
-        nb::arg("quarters").none() = nb::none(),
+        nb::arg("quarters").none() = nb::none(), nb::arg("slice_range").none() = nb::none(),
         "Classifies and composites front to back; returns (rgba (H, W, 4) float32, stats). For a kernel "
         "(additive) store pass weight_channel (its last channel, sum(w)), value_offsets (one per value channel, "
         "added back after dividing by sum(w)) and fade_weight (kernel_boundary_weight x w(0); 0: no fade). With "
         "`works` (from raster_work, direct_work, kernel_work) this is stage 3 fused with compositing: the works are "
         "sampled over `tiles` window by window in depth, rays that are done are not sampled further, and each "
         "window's bricks are freed once composited. `quarters` (uint8, one mask per tile, bit 2 * (y >= 8) + (x >= 8)) "
-        "limits a tile to the quarters this rank owns; the other pixels stay 0.");
+        "limits a tile to the quarters this rank owns; the other pixels stay 0. `slice_range` (int32, (H, W, 2)) "
+        "composites only slices [first, last) of each ray (clip planes).");
 }
 
 }  // namespace hybridvr::bindings
