@@ -21,6 +21,7 @@ from ._memory import parse_bytes, stage1_budget
 from ._scheme import RankFrame, Scene, assemble, exchange, nearest_stage3
 from ._stats import collect_stats
 from .clip import check_clip_planes, clip_slice_range
+from .nearest import INTERPOLATIONS, nearest_interpolation
 from .overlay import check_line_color, outline_segments, with_lines
 from .camera import MAX_FORCED_SAMPLES, MAX_IMAGE_SIZE, MAX_SAMPLES, Camera
 from .errors import FieldError, InvalidMeshError, InvalidParameterError, TransferFunctionWarning
@@ -113,7 +114,8 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
            sampler="auto", opacity_field=None, background=(0.0, 0.0, 0.0), background_image=None,
            background_depth=None, large_element_samples=100, small_elements="drop", early_termination=0.995,
            threads=None, progress=None, comm=None, kernel="paper", kernel_epsilon=0.1, kernel_min_radius=None,
-           kernel_boundary_weight=0.5, max_memory=None, force=False, clip_planes=None, outline=None):
+           kernel_boundary_weight=0.5, max_memory=None, force=False, clip_planes=None, outline=None,
+           interpolation="linear"):
     """Volume-render `data` into a ``width x height`` image with `samples` per ray.
 
     Parameters
@@ -201,6 +203,11 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
         Draw the data's bounding box as lines (True: white, or this colour) with depth:
         an edge in front of the volume hides it, one behind it is seen through it (see
         :mod:`hybridvr.overlay`; the lines join `background_image`/`background_depth`).
+    interpolation : {'linear', 'nearest'}
+        ``'nearest'``: every sample takes the value of its nearest node (its cell's, for
+        cell fields), never a blend, for label volumes (with
+        :func:`hybridvr.categories.categorical_transfer_function`). For rectilinear grids'
+        node fields and the cell fields of every kind; see :mod:`hybridvr.nearest`.
     comm : hybridvr.parallel.Comm, optional
         Ranks to render with (default :class:`~hybridvr.parallel.SerialComm`). With
         ``SimulatedComm(P)`` the data set is split into P pieces (``data.split(P)``) or
@@ -246,6 +253,9 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     background, background_image, background_depth = _check_background(
         background, background_image, background_depth, width, height)
     clip_planes = check_clip_planes(clip_planes)
+    _validate.choice(interpolation, "interpolation", INTERPOLATIONS)
+    if interpolation == "nearest":
+        data = nearest_interpolation(data, field, opacity_field)
     outline = check_line_color(outline, "outline")
 
     comm = as_comm(comm)

@@ -14,12 +14,18 @@ DEMO_KINDS = ("tets", "hexes", "grid", "curvilinear", "points")
 SAMPLER_CHOICES = ("auto", "raster", "direct", "kernel")
 KERNEL_CHOICES = ("paper", "inverse_square", "wendland")
 SCALES = ("linear", "log")
+CROP_MODES = ("exact", "cells")
+#: --interpolation: of the samples (render, demo, simulate: linear, nearest) or of movie's --path key frames.
+SAMPLE_INTERPOLATIONS = ("linear", "nearest")
+PATH_INTERPOLATIONS = ("linear", "catmull-rom")
+INTERPOLATIONS = ("linear", "nearest", "catmull-rom")
 
 #: Values of the options a command line leaves out (before the command's own, below).
 DEFAULTS = {
     "size": (1024, 1024), "samples": 1000, "camera": "outside", "azimuth": 0.0, "elevation": 0.0, "zoom": 1.0,
     "small_elements": "drop", "large_element_samples": 100, "background": (0.0, 0.0, 0.0), "transparent": False,
     "no_clobber": False, "force": False, "stats": False, "sampler": "auto", "kernel": "paper", "legend": False, "scale": "linear",
+    "crop_mode": "exact", "outline": False, "axes": False,
 }
 COMMAND_DEFAULTS = {
     "demo": {"kind": "tets", "background": (0.05, 0.05, 0.08), "output": "demo.png"},
@@ -149,6 +155,24 @@ def _crop(value):
     return box
 
 
+def _clip_planes(value):
+    """[(origin, normal)] from "OX,OY,OZ,NX,NY,NZ" (or six numbers), or a list of them
+    (--clip-plane is repeatable; a scene file gives one or a list)."""
+    expected = "OX,OY,OZ,NX,NY,NZ: six finite numbers, a point on the plane and a normal into the half-space to keep"
+    one = _numbers(6, expected)
+    many = [value] if isinstance(value, str) or (isinstance(value, (list, tuple)) and value
+                                                  and not isinstance(value[0], (str, list, tuple))) else value
+    if not isinstance(many, (list, tuple)) or not many:
+        raise _Bad(f"expected {expected}")
+    planes = []
+    for item in many:
+        numbers = one(item)
+        if not any(numbers[3:]):
+            raise _Bad("expected a non-zero normal NX,NY,NZ")
+        planes.append((numbers[:3], numbers[3:]))
+    return planes
+
+
 def _background(value):
     rgb = _numbers(3, "R,G,B: three numbers in [0, 1], e.g. 0.1,0.1,0.2")(value)
     if any(not 0 <= c <= 1 for c in rgb):
@@ -185,6 +209,18 @@ def _opacity(value):
     return points
 
 
+def _categories(value):
+    """{label (int): (name, colour or None, opacity or None)} from "1:bone,2:muscle", a
+    JSON file of {"1": "bone", ...} or {"1": {"name": ..., "color": ..., "opacity": ...}},
+    or a scene file's table of the same."""
+    from ..categories import parse_categories
+
+    try:
+        return parse_categories(value)
+    except errors.InvalidParameterError as exc:
+        raise _Bad(str(exc)) from None
+
+
 def _camera_value(value):
     if isinstance(value, dict):
         return value
@@ -218,6 +254,9 @@ PARSERS = {
     "azimuth": _number(float), "elevation": _number(float), "zoom": _number(float),
     "colormap": _string, "opacity": _opacity, "range": _range, "scale": _choice(*SCALES),
     "unit_distance": _number(float, "a finite number > 0", lambda v: v > 0),
+    # clip planes, outline and axes, label volumes (issue 18)
+    "clip_plane": _clip_planes, "crop_mode": _choice(*CROP_MODES), "outline": _boolean, "axes": _boolean,
+    "categories": _categories,
     "background": _background, "crop": _crop, "legend": _boolean, "transparent": _boolean,
     "no_clobber": _boolean, "force": _boolean, "stats": _boolean, "max_memory": _max_memory,
     "sampler": _choice(*SAMPLER_CHOICES), "kernel": _choice(*KERNEL_CHOICES),
@@ -230,7 +269,8 @@ PARSERS = {
     # hybridvr movie
     "demo": _choice(*DEMO_KINDS), "orbit": _number(float), "axis": _choice("view_up", "x", "y", "z"),
     "frames": _number(int, "an integer >= 1", lambda v: v >= 1), "path": _string,
-    "interpolation": _choice("linear", "catmull-rom"), "output_dir": _string, "mp4": _string,
+    # movie --path: linear | catmull-rom; render: linear | nearest (each command checks its own)
+    "interpolation": _choice(*INTERPOLATIONS), "output_dir": _string, "mp4": _string,
     "fps": _number(float, "a finite number > 0", lambda v: v > 0), "no_resume": _boolean,
 }
 

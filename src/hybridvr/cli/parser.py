@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from .options import DEMO_KINDS, KERNEL_CHOICES, ORBIT_DEGREES_PER_FRAME, PATH_FRAMES, SAMPLER_CHOICES
+from .options import (CROP_MODES, DEMO_KINDS, KERNEL_CHOICES, ORBIT_DEGREES_PER_FRAME, PATH_FRAMES,
+                      SAMPLE_INTERPOLATIONS, SAMPLER_CHOICES)
 
 
 def _flag(p, name, help):
@@ -55,7 +56,7 @@ def _add_view_options(p):
     p.add_argument("--unit-distance", default=None, metavar="D",
                    help="opacity unit distance in world units (default: 1/100 of the data's diagonal)")
     p.add_argument("--crop", default=None, metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
-                   help="render only the data inside this box: cells whose centre is inside, points inside")
+                   help="render only what lies inside this box, cut exactly (see --crop-mode); the camera fits it")
     _flag(p, "--legend", "draw a colour bar with the field's name and range at the right edge of the PNG")
     p.add_argument("--small-elements", choices=("nearest", "drop"), default=None,
                    help="sub-sample elements: write their nearest sample, or drop them (default)")
@@ -71,6 +72,26 @@ def _add_view_options(p):
     p.add_argument("--max-memory", default=None, metavar="BYTES",
                    help="memory budget per rank, e.g. 4GB (default: 80%% of the available memory / ranks per node)")
     _flag(p, "--stats", "print the work counters as JSON")
+
+
+def _add_cut_and_label_options(p, movie=False):
+    """Clip planes, the exact --crop, outline and axes, label volumes (issue 18)."""
+    g = p.add_argument_group("clipping, outline and axes, label volumes")
+    g.add_argument("--clip-plane", action="append", default=None, metavar="OX,OY,OZ,NX,NY,NZ",
+                   help="keep the half-space the normal N points into from the plane through O (repeatable: the "
+                        "intersection is kept); cuts exactly at the samples, as VTK's volume clipping planes")
+    g.add_argument("--crop-mode", choices=CROP_MODES, default=None,
+                   help="--crop: exact (the default: the box's six clip planes, a flat cut) or cells (keep the "
+                        "cells whose centre is inside and the points inside)")
+    _flag(g, "--outline", "draw the data's bounding box as lines, hidden by the volume in front of them")
+    if not movie:
+        _flag(g, "--axes", "draw an orientation triad (x red, y yellow, z green) in the lower-left corner")
+        g.add_argument("--interpolation", choices=SAMPLE_INTERPOLATIONS, default=None,
+                       help="linear (the default: trilinear in grid cells, the cells' own in meshes) or nearest "
+                            "(the nearest node's value, never a blend: for label volumes)")
+    g.add_argument("--categories", default=None, metavar="'1:bone,2:muscle'|LABELS.json",
+                   help="colour the field as labels: one colour per listed label (tab10), others transparent; "
+                        "a JSON file may give each label a name, color and opacity; the legend lists them")
 
 
 def _add_sampler_options(p):
@@ -105,6 +126,7 @@ def build_parser():
     demo.add_argument("--tets", default=None, help="approximate number of tets, with --kind tets (default 200000)")
     _add_sampler_options(demo)
     _add_view_options(demo)
+    _add_cut_and_label_options(demo)
     render = sub.add_parser(
         "render", help="render a data file",
         description="Render a data file of any format hybridvr.load reads (VTK .vtu/.vtk, Gmsh, XDMF, Exodus, "
@@ -117,6 +139,7 @@ def build_parser():
     _add_field_options(render)
     _add_sampler_options(render)
     _add_view_options(render)
+    _add_cut_and_label_options(render)
     _add_reader_options(render)
     info = sub.add_parser(
         "info", help="describe a data file",
@@ -139,6 +162,7 @@ def build_parser():
     _add_field_options(simulate)
     _add_sampler_options(simulate)
     _add_view_options(simulate)
+    _add_cut_and_label_options(simulate)
     _add_reader_options(simulate)
     _add_movie_parser(sub)
     parser.subparser_actions = {name: p._actions for name, p in sub.choices.items()}
@@ -199,12 +223,13 @@ def _add_movie_parser(sub):
     _add_field_options(movie)
     _add_sampler_options(movie)
     _add_view_options(_Without(movie, MOVIE_SKIPS))
+    _add_cut_and_label_options(movie, movie=True)
     _add_reader_options(movie)
     return movie
 
 
 #: Options whose values may start with a minus sign ("--range -1,0" would look like an option).
-SIGNED_OPTIONS = ("--range", "--crop", "--opacity", "--origin", "--azimuth", "--elevation", "--background", "--orbit",
+SIGNED_OPTIONS = ("--range", "--crop", "--clip-plane", "--opacity", "--origin", "--azimuth", "--elevation", "--background", "--orbit",
                   "--frame", "--spacing")
 
 

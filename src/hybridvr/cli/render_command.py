@@ -8,7 +8,9 @@ import sys
 from pathlib import Path
 
 from .. import errors
-from .data import _data, _default_field, _launcher_comm, _log_fields, crop, load_file
+from . import cuts
+from .category_legend import draw_category_legend
+from .data import _data, _default_field, _launcher_comm, _log_fields, load_file
 from .legend import _legend_label, draw_legend
 from .rank_table import print_rank_table
 from .transfer_function import _Ranges, _transfer_function
@@ -36,12 +38,11 @@ def run_render(s):
     from ..result import check_output_path, write_atomically
 
     # Under mpiexec each rank reads only its piece of the file (hybridvr.load(comm=)),
-    # except with --crop, which needs the whole data set on every rank.
+    # except with --crop --crop-mode cells, which needs the whole data set on every rank.
     comm = None if s.command == "simulate" else _launcher_comm()
-    per_rank = comm is not None and s.command == "render" and s.crop is None
+    per_rank = comm is not None and s.command == "render" and (s.crop is None or cuts.exact_crop(s))
     data, demo_kind = (load_file(s, comm), None) if per_rank else _data(s)
-    if s.crop is not None:
-        data = crop(data, s.crop)
+    data = cuts.cells_crop(s, data)
     field = getattr(s, "field", None) or ("density" if demo_kind is not None else None)
     color_spec = title = _default_field(data, field)
     opacity_spec = getattr(s, "opacity_field", None)
@@ -49,10 +50,13 @@ def run_render(s):
     if log:
         color_spec, opacity_spec = _log_fields(data, color_spec, opacity_spec)
     ranges = _Ranges(data, comm if per_rank else None)
-    tf = _transfer_function(s, ranges, color_spec, opacity_spec, demo_kind)
-    camera = _camera(s, _global_bounds(data, comm) if per_rank else data.bounds)
+    categories = cuts.categorical(s)
+    tf = categories[0] if categories else _transfer_function(s, ranges, color_spec, opacity_spec, demo_kind)
+    bounds = _global_bounds(data, comm) if per_rank else data.bounds
+    camera = _camera(s, cuts.fitted_bounds(s, bounds))
     if demo_kind is not None and s.camera == "outside" and s.zoom == 1.0:
         camera.zoom(DEMO_ZOOM[demo_kind])  # the demo's features fill the frame better
+    cuts.hug(camera, s, bounds, *s.size)
     if s.command == "simulate":
         comm = SimulatedComm(s.ranks) if s.ranks >= 1 else None
         if comm is None:
@@ -73,7 +77,10 @@ def run_render(s):
                                            "the legend is drawn into PNG images only")
     if s.save_camera is not None:
         check_output_path(s.save_camera, overwrite=overwrite)
-    if s.legend:  # before rendering: a field without finite values fails here, fast
+    if s.axes and Path(output).suffix.lower() == ".npy":
+        raise errors.InvalidParameterError(f"--axes: {output} is .npy, the float RGBA of the volume; "
+                                           "the axes are drawn into PNG images only")
+    if s.legend and not categories:  # before rendering: a field without finite values fails here, fast
         color_range = ranges(color_spec)
         domain = tf.tables(color_range, ranges(opacity_spec or color_spec), size=2).color_domain
         colors = tf.color(np.linspace(*domain, 256), color_range)
@@ -84,16 +91,19 @@ def run_render(s):
                         small_elements=s.small_elements, large_element_samples=s.large_element_samples,
                         sampler=s.sampler, kernel=s.kernel,
                         background=s.background, threads=s.threads, progress=progress, comm=comm,
-                        max_memory=s.max_memory, force=s.force)
+                        max_memory=s.max_memory, force=s.force, **cuts.render_options(s))
     if not is_root:
         return
-    if s.legend:
+    if s.legend or s.axes:
         from PIL import Image
         import io
 
-        image = result.rgba8() if s.transparent else result.image()
-        title += " (log scale)" if log else ""
-        image, _ = draw_legend(image, colors, _legend_label(domain[0], log), _legend_label(domain[1], log), title)
+        image = cuts.draw_axes_into(result.rgba8() if s.transparent else result.image(), s, result.camera)
+        if s.legend and categories:
+            image, _ = draw_category_legend(image, categories[1], title, background=s.background)
+        elif s.legend:
+            title += " (log scale)" if log else ""
+            image, _ = draw_legend(image, colors, _legend_label(domain[0], log), _legend_label(domain[1], log), title)
         buffer = io.BytesIO()
         Image.fromarray(image).save(buffer, format="PNG")
         write_atomically(output, buffer.getvalue(), overwrite=overwrite)
