@@ -36,6 +36,7 @@ class Scene:
     infinity_stand_ins: tuple = ()  # per field spec, the finite (low, high) sampled for -inf and +inf
     slice_range: object = None  # (H, W, 2) int32 slices [first, last) the clip planes keep, or None
     background_image: object = None  # (H, W, 3) under the volume (with any outline drawn in), or None
+    lines: object = None  # (H, W) bool: where the outline's lines are in background_image, or None
 
     @property
     def opacity_channel(self):

@@ -136,13 +136,15 @@ def with_lines(frame, segments, color, *, background_image=None, background_dept
     -------
     image : (H, W, 3) float64
     depth : (H, W) float64
+    drawn : (H, W) bool
+        Where a line was drawn (nearer than what was there).
 
     Examples
     --------
     >>> from hybridvr import Camera
     >>> box = (-1, 1, -1, 1, -1, 1)
     >>> frame = Camera((0, 0, 5), (0, 0, 0), view_up=(0, 1, 0)).frame(box, 32, 32, 8)
-    >>> image, depth = with_lines(frame, outline_segments(box), (1, 1, 1))
+    >>> image, depth, drawn = with_lines(frame, outline_segments(box), (1, 1, 1))
     >>> image.shape, bool((image[np.isfinite(depth)] == 1).all())
     ((32, 32, 3), True)
     """
@@ -153,7 +155,7 @@ def with_lines(frame, segments, color, *, background_image=None, background_dept
     old_depth = np.full(shape, np.inf) if background_depth is None else np.asarray(background_depth, np.float64)
     nearer = depth < old_depth
     image = np.where(nearer[..., None], np.asarray(color, np.float64), image)
-    return np.ascontiguousarray(image), np.ascontiguousarray(np.where(nearer, depth, old_depth))
+    return np.ascontiguousarray(image), np.ascontiguousarray(np.where(nearer, depth, old_depth)), nearer
 
 
 def draw_axes(image, camera, *, size=None, corner="lower left"):

@@ -320,7 +320,7 @@ def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, o
     if rgba is None:
         return None
     return RenderResult(rgba, stats, background=background, background_image=background_image,
-                        frame=scene.frame, camera=camera)
+                        frame=scene.frame, camera=camera, lines=scene.lines)
 
 
 def _local_pieces(data, comm, sampler):
@@ -392,7 +392,7 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     camera = camera if camera is not None else Camera.fit(bounds, aspect=width / height)
     frame = camera.frame(bounds, width, height, samples, force=True)  # samples checked by render
     if outline is not None:  # the box's lines join the background image and depth
-        background_image, options["background_depth"] = with_lines(
+        background_image, options["background_depth"], drawn = with_lines(
             frame, outline_segments(bounds), outline, background_image=background_image,
             background_depth=options["background_depth"], background=background)
     tables = tf.tables(ranges[0], ranges[-1])
@@ -410,7 +410,8 @@ def _scene_pass(comm, pieces, *, field, opacity_field, tf, camera, width, height
     scene = Scene(frame=frame, core_frame=frame.as_core_dict(), tables=tables, unit_distance=unit_distance,
                   field_specs=specs, bounds=bounds, reference=reference, world_basis=world_basis, kernel=kernel,
                   infinity_stand_ins=tuple(infinity_stand_ins(lo, hi) for lo, hi in ranges),
-                  slice_range=clip_slice_range(frame, clip_planes), background_image=background_image, **options)
+                  slice_range=clip_slice_range(frame, clip_planes), background_image=background_image,
+                  lines=None if outline is None else drawn, **options)
     return scene, first_ids, camera
 
 

@@ -128,15 +128,19 @@ class RenderResult:
     background_image : (H, W, 3) ndarray or None
     frame : ViewFrame
         The view actually used (camera, near/far, image size).
+    lines : (H, W) bool ndarray or None
+        Where `background_image` holds opaque lines (``render(outline=)``): they stay
+        under the volume in :meth:`rgba8`, the transparent picture, too.
     """
 
-    def __init__(self, rgba, stats, *, background, background_image=None, frame=None, camera=None):
+    def __init__(self, rgba, stats, *, background, background_image=None, frame=None, camera=None, lines=None):
         self.rgba = rgba
         self.stats = stats
         self.background = np.asarray(background, dtype=np.float64)
         self.background_image = background_image
         self.frame = frame
         self.camera = camera
+        self.lines = lines
 
     def image(self):
         """(H, W, 3) uint8 RGB: the volume over the background, no gamma.
@@ -150,8 +154,18 @@ class RenderResult:
         return np.round(np.clip(composed, 0.0, 1.0) * 255.0).astype(np.uint8)
 
     def rgba8(self):
-        """(H, W, 4) uint8 of the volume alone (straight alpha), for transparent PNGs."""
-        return np.round(np.clip(self.rgba, 0.0, 1.0) * 255.0).astype(np.uint8)
+        """(H, W, 4) uint8 of the volume alone (straight alpha), for transparent PNGs;
+        with `lines`, of the volume over them (they are opaque)."""
+        rgba = self.rgba
+        if self.lines is not None and self.lines.any():
+            alpha = rgba[..., 3:4].astype(np.float64)
+            line = self.lines[..., None]
+            under = np.where(line, self.background_image, 0.0)
+            out_alpha = np.where(line, 1.0, alpha)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                color = np.where(out_alpha > 0, (rgba[..., :3] * alpha + (1.0 - alpha) * under) / out_alpha, 0.0)
+            rgba = np.concatenate([color, out_alpha], axis=-1)
+        return np.round(np.clip(rgba, 0.0, 1.0) * 255.0).astype(np.uint8)
 
     def png_bytes(self, *, transparent=False):
         return encode_image(self.rgba8() if transparent else self.image(), "PNG")

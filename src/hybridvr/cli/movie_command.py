@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 
 from .. import errors
-from .data import _default_field, _demo_data, _log_fields, crop, load_file
+from . import cuts
+from .data import _default_field, _demo_data, _log_fields, load_file
 from .options import ORBIT_DEGREES_PER_FRAME, PATH_FRAMES, _parse
 from .transfer_function import _Ranges, _transfer_function
 from .view import DEMO_ZOOM, _camera
@@ -62,7 +63,7 @@ def _movie_cameras(s, data, demo_kind):
     from .. import movie
 
     if s.orbit is not None:
-        camera = _camera(s, data.bounds)
+        camera = _camera(s, cuts.fitted_bounds(s, data.bounds))
         if demo_kind is not None and s.camera == "outside" and s.zoom == 1.0:
             camera.zoom(DEMO_ZOOM[demo_kind])
         frames = s.frames or max(1, math.ceil(abs(s.orbit) / ORBIT_DEGREES_PER_FRAME))
@@ -127,6 +128,9 @@ def run_movie(s):
                                                "are the cameras")
     elif s.interpolation is not None:
         raise errors.InvalidParameterError("--interpolation: applies to --path only")
+    if s.interpolation not in (None, "linear", "catmull-rom"):
+        raise errors.InvalidParameterError(f"--interpolation {s.interpolation}: movie's --interpolation is that of "
+                                           "the --path key frames, linear or catmull-rom")
     if s.file is not None and s.demo is not None:
         raise errors.InvalidParameterError(f"--demo {s.demo}: give a FILE or --demo, not both")
     if _several_ranks():
@@ -147,8 +151,7 @@ def run_movie(s):
         if s.tets is not None:
             raise errors.InvalidParameterError(f"--tets {s.tets}: applies to the demo data only, not to a FILE")
         data, demo_kind = load_file(s), None
-    if s.crop is not None:
-        data = crop(data, s.crop)
+    data = cuts.cells_crop(s, data)
     field = s.field or ("density" if demo_kind is not None else None)
     color_spec = _default_field(data, field)
     opacity_spec = s.opacity_field
@@ -156,7 +159,8 @@ def run_movie(s):
         color_spec, opacity_spec = _log_fields(data, color_spec, opacity_spec)
     # One transfer function for every frame, over the whole data's ranges (render reduces the
     # field ranges over the data, not over what a frame's camera sees).
-    tf = _transfer_function(s, _Ranges(data), color_spec, opacity_spec, demo_kind)
+    categories = cuts.categorical(s)
+    tf = categories[0] if categories else _transfer_function(s, _Ranges(data), color_spec, opacity_spec, demo_kind)
     cameras = _movie_cameras(s, data, demo_kind)
     width, height = s.size
     start = time.perf_counter()
@@ -171,7 +175,8 @@ def run_movie(s):
             transparent=s.transparent, manifest=_movie_manifest(s, cameras), opacity_field=opacity_spec,
             transfer_function=tf, width=width, height=height, samples=s.samples, small_elements=s.small_elements,
             large_element_samples=s.large_element_samples, sampler=s.sampler, kernel=s.kernel,
-            background=s.background, threads=s.threads, max_memory=s.max_memory, force=s.force)
+            background=s.background, threads=s.threads, max_memory=s.max_memory, force=s.force,
+            **cuts.render_options(s))
     done = sum(rendered)
     print(f"wrote {len(paths)} frames to {s.output_dir} ({width}x{height}; {done} rendered, {len(paths) - done} "
           f"already there; {time.perf_counter() - start:.2f} s)", file=sys.stderr)

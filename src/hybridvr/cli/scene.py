@@ -10,6 +10,8 @@ from .. import errors
 from .options import COMMAND_DEFAULTS, DEFAULTS, _option, _parse
 from .transfer_function import _preset_source
 
+#: Options that may be given several times (argparse's append): a list of their values.
+REPEATABLE = ("clip_plane",)
 #: Scene-file keys whose relative paths are relative to the scene file's folder.
 PATH_KEYS = ("file", "camera", "colormap", "output", "save_camera")
 
@@ -70,6 +72,9 @@ def _settings(args, parser):
         keys = [a.dest for a in parser.subparser_actions["render"] if a.dest not in ("help", "scene")]
         settings.update(_read_scene(scene, keys))
     for key, value in given.items():
-        settings[key] = _parse(key, value, _option)
+        if key in REPEATABLE:  # each use of the option on its own, so an error shows the one at fault
+            settings[key] = [item for one in value for item in _parse(key, one, _option)]
+        else:
+            settings[key] = _parse(key, value, _option)
     names = {a.dest for a in parser.subparser_actions[command]} - {"help"}
     return argparse.Namespace(command=command, **{k: settings.get(k) for k in names})
