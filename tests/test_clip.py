@@ -68,6 +68,29 @@ def test_a_box_keeps_what_is_inside_and_planes_can_keep_nothing():
     assert clip_slice_range(frame, ()) is None
 
 
+@pytest.mark.parametrize("parallel", [False, True])
+def test_planes_through_samples_follow_the_test_at_each_sample(parallel):
+    """A plane through a row of samples (crossings on integers, where rounding decides):
+    the run of kept slices is what the test says sample by sample."""
+    from hybridvr.clip import _signed
+
+    bounds = (-1, 1, -1, 1, -1, 1)
+    camera = Camera.fit(bounds, direction=(0.2, -1, -0.3))
+    camera.parallel_projection = parallel
+    frame = camera.frame(bounds, 18, 14, 32)
+    planes = check_clip_planes([(frame.sample_points(3, 4, 10), frame.forward),
+                                (frame.sample_points(9, 7, 20), -frame.forward),
+                                (frame.sample_points(5, 5, 12), (1, 0, 0))])
+    rotation = np.stack([frame.right, frame.up, frame.forward])
+    h, w, s = np.meshgrid(np.arange(14), np.arange(18), np.arange(32), indexing="ij")
+    kept = np.ones(h.shape, bool)
+    for origin, normal in planes:
+        kept &= _signed(frame, (frame.world_to_camera(origin), rotation @ normal), w, h, s) >= 0
+    runs = clip_slice_range(frame, planes)
+    np.testing.assert_array_equal(_as_mask(runs, 32), kept)
+    assert np.abs(_as_mask(runs, 32) ^ _oracle_kept(frame, planes)).mean() < 0.05  # ties aside, the oracle's
+
+
 def _data(kind):
     if kind == "unstructured":
         d = demo_tets(target_tets=3000)

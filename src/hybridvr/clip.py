@@ -1,9 +1,10 @@
 """Clipping planes, as VTK's volume mappers have them: each plane keeps the half-space its
 normal points into, and a render with several keeps their intersection.
 
-A clip cuts exactly at the samples: sample (w, h, s) is composited only if its world
-position p (:meth:`hybridvr.ViewFrame.sample_points`) has ``(p - origin) . normal >= 0``
-for every plane. Along one ray that test is affine in the slice's depth, so the kept
+A clip cuts exactly at the samples: sample (w, h, s) is composited only if its position
+p has ``(p - origin) . normal >= 0`` for every plane (evaluated in camera coordinates,
+p from :meth:`hybridvr.ViewFrame.sample_camera_points`, the plane brought there by the
+frame's own transform). Along one ray that test is affine in the slice's depth, so the kept
 samples of a ray are one run of slices ``[first, last)``: :func:`clip_slice_range` works
 it out once per frame, and the compositor skips the slices outside it (as it does those
 behind ``background_depth``). Nothing of the data is changed, so the cut is the same for
@@ -73,36 +74,39 @@ def box_planes(box):
     return check_clip_planes(planes)
 
 
-def _signed(frame, origin, normal, w, h, s):
-    """(p - origin) . normal at samples (w, h, s) (broadcast), p from the frame's ray formula."""
-    p = frame.sample_points(w, h, s)
+def _signed(frame, plane, w, h, s):
+    """(p - origin) . normal at samples (w, h, s) (broadcast), p from the frame's ray
+    formula, in camera coordinates (a rotation keeps the dot product; the plane is
+    brought there once: far cheaper than each sample into world space)."""
+    origin, normal = plane
+    p = frame.sample_camera_points(w, h, s)
     return (p[..., 0] - origin[0]) * normal[0] + (p[..., 1] - origin[1]) * normal[1] \
         + (p[..., 2] - origin[2]) * normal[2]
 
 
-def _settle(frame, origin, normal, w, h, bound, keep_above):
+def _settle(frame, plane, w, h, bound, keep_above):
     """The exact bound of one plane's kept slices from an estimate: the first kept slice
     (`keep_above`: kept are s >= bound) or one past the last (kept are s < bound),
-    moved until the samples on either side of it are classified as the test says."""
+    moved until the samples on either side of it are classified as the test says.
+    Only the rays that moved are looked at again."""
     samples = frame.samples
+    bound = bound.copy()
+    todo = np.arange(len(bound))
+    step = 1 if keep_above else -1
     for _ in range(samples + 1):  # a few steps in practice: the estimate is off by rounding only
-        moved = False
-        inside = bound < samples if keep_above else bound > 0
-        at = np.where(inside, bound if keep_above else bound - 1, 0)
-        value = _signed(frame, origin, normal, w, h, at)
-        wrong = inside & (value < 0)  # the sample at the bound's kept side is not kept
-        if wrong.any():
-            bound = np.where(wrong, bound + 1 if keep_above else bound - 1, bound)
-            moved = True
-        outside = bound > 0 if keep_above else bound < samples
-        at = np.where(outside, bound - 1 if keep_above else bound, 0)
-        value = _signed(frame, origin, normal, w, h, at)
-        wrong = outside & (value >= 0)  # the sample beyond the bound is kept after all
-        if wrong.any():
-            bound = np.where(wrong, bound - 1 if keep_above else bound + 1, bound)
-            moved = True
-        if not moved:
-            return bound
+        if not len(todo):
+            break
+        b, ww, hh = bound[todo], w[todo], h[todo]
+        # The sample on the bound's kept side must be kept ...
+        kept_side = b if keep_above else b - 1
+        has = (kept_side >= 0) & (kept_side < samples)
+        inward = has & (_signed(frame, plane, ww, hh, np.where(has, kept_side, 0)) < 0)
+        # ... and the one beyond it not.
+        beyond = b - 1 if keep_above else b
+        has = (beyond >= 0) & (beyond < samples) & ~inward
+        outward = has & (_signed(frame, plane, ww, hh, np.where(has, beyond, 0)) >= 0)
+        bound[todo] = b + step * inward - step * outward
+        todo = todo[inward | outward]
     return bound
 
 
@@ -131,19 +135,29 @@ def clip_slice_range(frame, planes):
     h, w = (a.ravel() for a in np.divmod(np.arange(height * width), width))
     first = np.zeros(height * width, np.int64)
     last = np.full(height * width, samples, np.int64)
+    rotation = np.stack([frame.right, frame.up, frame.forward])
     for origin, normal in planes:
-        f0 = _signed(frame, origin, normal, w, h, 0)
-        f1 = _signed(frame, origin, normal, w, h, samples - 1) if samples > 1 else f0
+        plane = (frame.world_to_camera(origin), rotation @ normal)  # in camera coordinates
+        f0 = _signed(frame, plane, w, h, 0)
+        f1 = _signed(frame, plane, w, h, samples - 1) if samples > 1 else f0
         slope = (f1 - f0) / max(samples - 1, 1)  # the test is affine in s along a ray
         with np.errstate(divide="ignore", invalid="ignore"):
             crossing = np.where(slope != 0, -f0 / slope, 0.0)
         crossing = np.clip(np.nan_to_num(crossing, nan=0.0), -1.0, samples + 1.0)
-        for rays, keep_above in ((np.flatnonzero(slope > 0), True), (np.flatnonzero(slope < 0), False)):
+        # Rounding moves the test's sign only at samples next to the crossing: the
+        # estimate is settled against the test itself where the crossing lies within
+        # rounding of a slice (a small share of the rays), and is exact elsewhere.
+        error = 1e-13 * (np.abs(plane[0]).sum() + 4.0 * max(abs(frame.far), abs(frame.near), 1.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            doubtful = np.abs(crossing - np.round(crossing)) <= 1e-9 + error / np.abs(slope)
+        for keep_above in (True, False):
+            rays = np.flatnonzero(slope > 0) if keep_above else np.flatnonzero(slope < 0)
             if not len(rays):
                 continue
             estimate = np.ceil(crossing[rays]) if keep_above else np.floor(crossing[rays]) + 1
-            bound = _settle(frame, origin, normal, w[rays], h[rays],
-                            np.clip(estimate, 0, samples).astype(np.int64), keep_above)
+            bound = np.clip(estimate, 0, samples).astype(np.int64)
+            near = np.flatnonzero(doubtful[rays])
+            bound[near] = _settle(frame, plane, w[rays[near]], h[rays[near]], bound[near], keep_above)
             if keep_above:
                 first[rays] = np.maximum(first[rays], bound)
             else:
