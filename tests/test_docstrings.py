@@ -9,7 +9,8 @@ MODULES = ["hybridvr.camera", "hybridvr.mesh", "hybridvr.render", "hybridvr._mem
            "hybridvr.points", "hybridvr.curvilinear", "hybridvr.rectilinear", "hybridvr._kernel",
            "hybridvr.result", "hybridvr.demo", "hybridvr.parallel.simulated", "hybridvr.parallel.partition",
            "hybridvr._scheme", "hybridvr.io", "hybridvr.io.meshes", "hybridvr.io.arrays", "hybridvr.io.hdf5",
-           "hybridvr.io.lammps", "hybridvr.io.text", "hybridvr.io.pieces", "hybridvr.io.nifti", "hybridvr.io.exodus"]
+           "hybridvr.io.lammps", "hybridvr.io.text", "hybridvr.io.pieces", "hybridvr.io.nifti", "hybridvr.io.exodus",
+           "hybridvr.clip", "hybridvr.overlay", "hybridvr.categories", "hybridvr.nearest", "hybridvr.cli.category_legend"]
 
 
 @pytest.mark.parametrize("name", MODULES)

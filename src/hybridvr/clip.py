@@ -46,7 +46,8 @@ def check_clip_planes(planes, name="clip_planes"):
         except (TypeError, ValueError):
             raise InvalidParameterError(f"{where} = {plane!r}: expected an (origin, normal) pair of 3 numbers each") \
                 from None
-        if origin.shape != (3,) or normal.shape != (3,) or not (np.isfinite(origin).all() and np.isfinite(normal).all()):
+        finite = np.isfinite(origin).all() and np.isfinite(normal).all()
+        if origin.shape != (3,) or normal.shape != (3,) or not finite:
             raise InvalidParameterError(f"{where} = {plane!r}: expected an (origin, normal) pair of 3 finite "
                                         "numbers each")
         length = float(np.linalg.norm(normal))
@@ -70,7 +71,7 @@ def box_planes(box):
         lo, hi = np.zeros(3), np.zeros(3)
         lo[axis], hi[axis] = box[2 * axis], box[2 * axis + 1]
         unit = np.eye(3)[axis]
-        planes += [(lo, unit), (hi, -unit)]
+        planes += [(lo, unit), (hi, 0.0 - unit)]
     return check_clip_planes(planes)
 
 
