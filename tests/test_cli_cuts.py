@@ -370,3 +370,18 @@ def test_nearest_for_other_kinds(tmp_path, capsys):
     _one_line_error(capsys, "a PointCloud has no nodes or cells")
     with pytest.raises(SystemExit):  # argparse: render's --interpolation is linear or nearest
         main(["render", str(vtu), "--interpolation", "catmull-rom", *SMALL, "-o", str(tmp_path / "z.npy")])
+
+
+def test_outline_axes_categories_and_crop_mode_in_a_scene_file(labels, tmp_path):
+    path, _ = labels
+    scene = tmp_path / "scene.toml"
+    scene.write_text(f'file = "{path.name}"\ninterpolation = "nearest"\ncategories = {{ 1 = "bone", 2 = "muscle" }}\n'
+                     'outline = true\naxes = true\nlegend = true\ncrop = [0, 12, 0, 13, 0, 11]\n'
+                     'crop-mode = "cells"\n')
+    from_scene = _run(tmp_path, ["render", "--scene", str(scene)], "scene.png")
+    typed = _run(tmp_path, ["render", str(path), "--interpolation", "nearest", "--categories", "1:bone,2:muscle",
+                            "--outline", "--axes", "--legend", "--crop", "0,12,0,13,0,11", "--crop-mode", "cells"],
+                 "typed.png")
+    assert from_scene.tobytes() == typed.tobytes()
+    scene.write_text(f'file = "{path.name}"\ncategories = {{ 1 = "bone", x = "fat" }}\n')
+    assert main(["render", "--scene", str(scene), *SMALL, "-o", str(tmp_path / "x.png")]) == 2

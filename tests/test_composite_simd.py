@@ -66,6 +66,10 @@ out.append(digest(r))
 grid = demo_grid(24)
 r = hybridvr.render(grid, width=41, height=35, samples=130)
 out.append(digest(r))
+# Clip planes: each ray composites a run of slices [ray_begin, ray_end).
+r = hybridvr.render(grid, width=41, height=35, samples=130, clip_planes=[((0.1, 0, 0), (1, 0.2, 0.1)),
+                                                                         ((0, 0, 0.3), (0, -0.3, -1))])
+out.append(digest(r))
 print(" ".join(map(str, out)))
 """
 
