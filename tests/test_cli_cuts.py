@@ -385,3 +385,14 @@ def test_outline_axes_categories_and_crop_mode_in_a_scene_file(labels, tmp_path)
     assert from_scene.tobytes() == typed.tobytes()
     scene.write_text(f'file = "{path.name}"\ncategories = {{ 1 = "bone", x = "fat" }}\n')
     assert main(["render", "--scene", str(scene), *SMALL, "-o", str(tmp_path / "x.png")]) == 2
+
+
+def test_movie_frames_take_the_clip_planes_crop_and_outline(volume, tmp_path):
+    cut = ["--clip-plane", "6.3,0,0,1,0.2,0", "--crop", "0,11,1,9,-1,8", "--crop-mode", "exact", "--outline"]
+    assert main(["movie", str(volume), "--orbit", "90", "--frames", "2", *cut, *SMALL,
+                 "--output-dir", str(tmp_path / "frames")]) == 0
+    # The orbit's first frame has the camera render fits, near/far hugging the box.
+    camera = _saved_camera(tmp_path, ["render", str(volume), *cut])
+    frame = _run(tmp_path, ["render", str(volume), *cut, "--camera", str(camera)], "f.png")
+    with Image.open(tmp_path / "frames" / "frame_00000.png") as image:
+        assert np.asarray(image).tobytes() == frame.tobytes()

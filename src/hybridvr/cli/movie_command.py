@@ -163,6 +163,8 @@ def run_movie(s):
     tf = categories[0] if categories else _transfer_function(s, _Ranges(data), color_spec, opacity_spec, demo_kind)
     cameras = _movie_cameras(s, data, demo_kind)
     width, height = s.size
+    for camera in cameras:  # with an exact --crop, each frame's near/far hug the box (as render's)
+        cuts.hug(camera, s, data.bounds, width, height)
     start = time.perf_counter()
     rendered = []
     with _frame_progress(len(cameras)) as progress:
