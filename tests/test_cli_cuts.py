@@ -130,10 +130,12 @@ def _hex_vtu(tmp_path):
 
 
 @pytest.mark.parametrize("ranks", [2, 3])
-def test_clip_planes_and_exact_crop_under_mpiexec_give_the_serial_bytes(mpiexec, volume, tmp_path, ranks):
+def test_clip_planes_exact_crop_and_nearest_under_mpiexec_give_the_serial_bytes(mpiexec, volume, tmp_path, ranks):
+    """Each rank reads its block (a nearest-node grid is made per block) or its piece."""
     vtu, _, _ = _hex_vtu(tmp_path)
     for data, extra in ((volume, ["--clip-plane", "6.3,0,0,1,0.2,0", "--crop", "0,11,1,9,-1,8"]),
-                        (vtu, ["--clip-plane=-1,2.5,0,0.3,1,0.2", "--outline"])):
+                        (vtu, ["--clip-plane=-1,2.5,0,0.3,1,0.2", "--outline"]),
+                        (volume, ["--interpolation", "nearest", "--categories", "0:low,1:high"])):
         argv = ["render", data, *extra, *SMALL]
         _mpirun(mpiexec, ranks, [*argv, "-o", tmp_path / "mpi.npy"], env={"HYBRIDVR_MPI_ROUND_BYTES": "4096"})
         assert main([*map(str, argv), "-o", str(tmp_path / "serial.npy")]) == 0
