@@ -58,6 +58,18 @@ def test_kept_slices_match_the_oracle(seed, parallel):
     np.testing.assert_array_equal(_as_mask(clip_slice_range(frame, planes), frame.samples), kept)
 
 
+def test_rows_in_blocks_give_the_same_runs(monkeypatch):
+    import hybridvr.clip
+
+    bounds = (0, 2, 0, 1, 0, 1)
+    frame = Camera.fit(bounds, direction=(-1, -0.3, -0.5)).frame(bounds, 23, 17, 30)
+    planes = box_planes((0.5, 1.5, 0.2, 0.8, 0.1, 0.9))
+    whole = clip_slice_range(frame, planes)
+    monkeypatch.setattr(hybridvr.clip, "_CHUNK_PIXELS", 50)  # blocks of 2 rows, the last one shorter
+    np.testing.assert_array_equal(clip_slice_range(frame, planes), whole)
+    np.testing.assert_array_equal(_as_mask(whole, 30), _oracle_kept(frame, planes))
+
+
 def test_a_box_keeps_what_is_inside_and_planes_can_keep_nothing():
     bounds = (0, 2, 0, 1, 0, 1)
     frame = Camera.fit(bounds, direction=(-1, -0.3, -0.5)).frame(bounds, 16, 16, 30)

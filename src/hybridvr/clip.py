@@ -133,12 +133,27 @@ def clip_slice_range(frame, planes):
     if not planes:
         return None
     height, width, samples = frame.height, frame.width, frame.samples
-    h, w = (a.ravel() for a in np.divmod(np.arange(height * width), width))
-    first = np.zeros(height * width, np.int64)
-    last = np.full(height * width, samples, np.int64)
     rotation = np.stack([frame.right, frame.up, frame.forward])
-    for origin, normal in planes:
-        plane = (frame.world_to_camera(origin), rotation @ normal)  # in camera coordinates
+    in_camera = [(frame.world_to_camera(origin), rotation @ normal) for origin, normal in planes]
+    runs = np.empty((height, width, 2), np.int32)
+    rows = max(1, _CHUNK_PIXELS // width)  # a block of rows at a time: the temporaries stay small
+    for top in range(0, height, rows):
+        h, w = np.divmod(np.arange(top * width, min(height, top + rows) * width), width)
+        first, last = _runs(frame, in_camera, w, h)
+        runs[top:top + rows, :, 0] = first.reshape(-1, width)
+        runs[top:top + rows, :, 1] = last.reshape(-1, width)
+    return runs
+
+
+_CHUNK_PIXELS = 1 << 17
+
+
+def _runs(frame, planes, w, h):
+    """(first, last) slices the camera-space `planes` keep on the rays (w, h)."""
+    samples = frame.samples
+    first = np.zeros(len(w), np.int64)
+    last = np.full(len(w), samples, np.int64)
+    for plane in planes:
         f0 = _signed(frame, plane, w, h, 0)
         f1 = _signed(frame, plane, w, h, samples - 1) if samples > 1 else f0
         slope = (f1 - f0) / max(samples - 1, 1)  # the test is affine in s along a ray
@@ -164,4 +179,4 @@ def clip_slice_range(frame, planes):
             else:
                 last[rays] = np.minimum(last[rays], bound)
         last[(slope == 0) & (f0 < 0)] = 0  # parallel to the plane, on its removed side
-    return np.ascontiguousarray(np.stack([first, last], axis=-1).astype(np.int32).reshape(height, width, 2))
+    return first, last
