@@ -228,3 +228,25 @@ def test_simulated_ranks_give_the_same_bytes(kind, sampler):
 def test_bad_planes(planes, message):
     with pytest.raises(InvalidParameterError, match=message):
         hybridvr.render(demo_grid(4), width=8, height=8, samples=4, clip_planes=planes)
+
+
+@pytest.mark.parametrize("options,message", [
+    ({"outline": (2, 0, 0)}, r"outline = \(2, 0, 0\): expected True or an \(r, g, b\) colour in \[0, 1\]"),
+    ({"outline": "white"}, "outline = 'white'"),
+    ({"interpolation": "cubic"}, "interpolation = 'cubic', expected one of 'linear', 'nearest'"),
+])
+def test_bad_outline_and_interpolation(options, message):
+    with pytest.raises(InvalidParameterError, match=message):
+        hybridvr.render(demo_grid(4), width=8, height=8, samples=4, **options)
+
+
+def test_outline_colour_and_nearest_through_the_api():
+    grid = demo_grid(6)
+    red = hybridvr.render(grid, width=32, height=32, samples=16, outline=(1, 0, 0))
+    drawn = red.lines
+    assert drawn.any() and (red.background_image[drawn] == [1, 0, 0]).all()
+    assert (red.background_image[~drawn] == 0).all()
+    from hybridvr.nearest import dual_grid
+
+    assert hybridvr.render(grid, width=16, height=16, samples=16, interpolation="nearest").rgba.tobytes() == \
+        hybridvr.render(dual_grid(grid), width=16, height=16, samples=16).rgba.tobytes()
