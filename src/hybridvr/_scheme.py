@@ -35,6 +35,9 @@ class Scene:
     world_basis: np.ndarray  # (4, 3) eye - reference, right, up, forward
     kernel: dict = None  # kernel sampler settings (None for the other samplers)
     infinity_stand_ins: tuple = ()  # per field spec, the finite (low, high) sampled for -inf and +inf
+    slice_range: object = None  # (H, W, 2) int32 slices [first, last) the clip planes keep, or None
+    background_image: object = None  # (H, W, 3) under the volume (with any outline drawn in), or None
+    lines: object = None  # (H, W) bool: where the outline's lines are in background_image, or None
 
     @property
     def opacity_channel(self):
@@ -50,7 +53,8 @@ class Scene:
             value_offsets=list(self.kernel["offsets"]))
         return _core.CompositeOptions(tables, color_channel=0, opacity_channel=self.opacity_channel,
                                       unit_distance=self.unit_distance, early_termination=self.early_termination,
-                                      background_depth=self.background_depth, **kernel)
+                                      background_depth=self.background_depth, slice_range=self.slice_range,
+                                      **kernel)
 
     @property
     def fused(self):

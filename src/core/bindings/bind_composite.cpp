@@ -52,7 +52,8 @@ class BoundCompositeOptions {
  public:
   BoundCompositeOptions(nb::object tables, int color_channel, int opacity_channel, double unit_distance,
                         double early_termination, std::optional<CArray<double, nb::ndim<2>>> background_depth,
-                        int weight_channel, double fade_weight, const std::vector<double>& value_offsets)
+                        std::optional<CArray<int32_t, nb::ndim<3>>> slice_range, int weight_channel,
+                        double fade_weight, const std::vector<double>& value_offsets)
       : tables_object_(std::move(tables)) {
     const TransferTables& t = nb::cast<const TransferTables&>(tables_object_);
     if (color_channel < 0 || opacity_channel < 0 || color_channel >= kMaxChannels || opacity_channel >= kMaxChannels)
@@ -82,6 +83,11 @@ class BoundCompositeOptions {
       depth_height_ = int(background_depth->shape(0)), depth_width_ = int(background_depth->shape(1));
       depth_.assign(background_depth->data(), background_depth->data() + background_depth->size());
     }
+    if (slice_range) {
+      if (slice_range->shape(2) != 2) throw std::invalid_argument("CompositeOptions: slice_range must be (height, width, 2)");
+      range_height_ = int(slice_range->shape(0)), range_width_ = int(slice_range->shape(1));
+      range_.assign(slice_range->data(), slice_range->data() + slice_range->size());
+    }
   }
 
   /// The options for compositing `store` in `frame`, checked against both.
@@ -99,7 +105,10 @@ class BoundCompositeOptions {
                                   ", expected the store's last channel, " + std::to_string(store.channels() - 1));
     if (!depth_.empty() && (depth_height_ != frame.height || depth_width_ != frame.width))
       throw std::invalid_argument(std::string(who) + ": background_depth must be (height, width) of the frame");
+    if (!range_.empty() && (range_height_ != frame.height || range_width_ != frame.width))
+      throw std::invalid_argument(std::string(who) + ": slice_range must be (height, width, 2) of the frame");
     o_.background_depth = depth_.empty() ? nullptr : depth_.data();
+    o_.slice_range = range_.empty() ? nullptr : range_.data();
     return o_;
   }
 
@@ -107,7 +116,8 @@ class BoundCompositeOptions {
   nb::object tables_object_;
   CompositeOptions o_;
   std::vector<double> depth_;
-  int depth_height_ = 0, depth_width_ = 0;
+  std::vector<int32_t> range_;  // per pixel [first, last) slices kept by clip planes
+  int depth_height_ = 0, depth_width_ = 0, range_height_ = 0, range_width_ = 0;
 };
 
 std::vector<int32_t> checked_tiles(const SampleStore& store, std::optional<CArray<int32_t, nb::ndim<1>>> tiles,
@@ -199,15 +209,18 @@ void bind_composite(nb::module_& m) {
   nb::class_<BoundCompositeOptions>(m, "CompositeOptions",
                                     "How a frame is classified and composited: the tables, the store channels of colour "
                                     "and opacity, the unit distance of the opacity, the termination opacity, an optional "
-                                    "(height, width) background depth (samples at or beyond it are dropped), and for a "
+                                    "(height, width) background depth (samples at or beyond it are dropped), an optional "
+                                    "(height, width, 2) int32 slice_range, per ray the slices [first, last) kept by clip "
+                                    "planes (the others are not composited), and for a "
                                     "kernel (additive) store the weight channel (its last, sum(w)), value_offsets (one "
                                     "per value channel, added back after dividing by sum(w)) and fade_weight "
                                     "(kernel_boundary_weight x w(0); 0: no fade).")
-      .def(nb::init<nb::object, int, int, double, double, std::optional<CArray<double, nb::ndim<2>>>, int, double,
-                    const std::vector<double>&>(),
+      .def(nb::init<nb::object, int, int, double, double, std::optional<CArray<double, nb::ndim<2>>>,
+                    std::optional<CArray<int32_t, nb::ndim<3>>>, int, double, const std::vector<double>&>(),
            nb::arg("tables"), nb::kw_only(), nb::arg("color_channel") = 0, nb::arg("opacity_channel") = 0,
            nb::arg("unit_distance") = 1.0, nb::arg("early_termination") = 0.995,
-           nb::arg("background_depth").none() = nb::none(), nb::arg("weight_channel") = -1,
+           nb::arg("background_depth").none() = nb::none(), nb::arg("slice_range").none() = nb::none(),
+           nb::arg("weight_channel") = -1,
            nb::arg("fade_weight") = 0.0, nb::arg("value_offsets") = std::vector<double>());
   m.def("composite", &composite_store, nb::arg("store"), nb::arg("frame"), nb::arg("options"),
         nb::arg("tiles").none() = nb::none(),
