@@ -96,7 +96,7 @@ void composite(const SampleStore& store, const Frame& frame, const CompositeOpti
   }
   const int64_t n = int64_t(tiles->size());
   int64_t composited = 0, nans = 0, terminated = 0;
-#pragma omp parallel for schedule(dynamic, 4) reduction(+ : composited, nans, terminated)
+#pragma omp parallel for schedule(dynamic, 4) reduction(+ : composited, nans, terminated) if (n > 4)
   for (int64_t i = 0; i < n; ++i) {
     if (cancel_requested()) continue;  // Ctrl-C: the caller raises once the loop is done
     TileCompositor tile(store, frame, options);

@@ -79,7 +79,7 @@ void sample_by_regions(const std::vector<Footprint>& fps, int tiles_x, int tiles
   for (size_t i = 0; i < fps.size(); ++i) for_each_region(fps[i], [&](int r) { binned[fill[r]++] = int64_t(i); });
 
   int64_t written = 0, overlaps = 0, updates = 0;
-#pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps, updates)
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, overlaps, updates) if (num_regions > 1)
   for (int region = 0; region < num_regions; ++region) {
     const int rx0 = (region % regions_x) * region_px, ry0 = (region / regions_x) * region_px;
     // Binned in index order, so this is (d0, index) order.

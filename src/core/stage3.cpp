@@ -50,7 +50,7 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
 
   auto footprint = [&](const ItemRef& r) -> const Footprint& { return works[r.work]->footprints[r.item]; };
   int64_t written = 0, updates = 0, composited = 0, nans = 0, terminated = 0;
-#pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, updates, composited, nans, terminated)
+#pragma omp parallel for schedule(dynamic, 1) reduction(+ : written, updates, composited, nans, terminated) if (n > 1)
   for (int64_t slot = 0; slot < n; ++slot) {
     if (cancel_requested()) continue;  // Ctrl-C: the caller raises once the loop is done
     const int tile = tiles[slot];
