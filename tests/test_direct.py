@@ -42,7 +42,8 @@ def sample_direct(grid, camera, width=24, height=20, samples=40, large=100, fiel
                               [selected.per_node], [True, True, True])
     store = _core.SampleStore(width, height, samples, 1)
     core_frame = frame.core
-    deferred, _ = _core.direct_stage1(store, arrays, core_frame, basis, large)
+    visible = np.ones(2, dtype=np.float32)  # skip_transparent is off: the table is not read
+    deferred, _ = _core.direct_stage1(store, arrays, core_frame, basis, large, visible, (0.0, 1.0), 0)
     _core.direct_stage3(store, [arrays], [deferred], core_frame, basis, np.arange(store.num_tiles, dtype=np.int32))
     where, values = store.sample_list()
     return frame, where, values[:, 0]

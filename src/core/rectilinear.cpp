@@ -6,6 +6,7 @@
 
 #include "column.h"
 #include "schedule.h"
+#include "transparency.h"
 
 namespace hybridvr {
 
@@ -224,16 +225,51 @@ Footprint brick_footprint(const GridBlock& b, const Frame& frame, const WorldRay
   return hull_footprint(corners, 8, frame, large_element_samples);
 }
 
+bool brick_transparent(const GridBlock& b, int channel, const TransparentValues& transparent) {
+  const GridField& field = b.fields[channel];
+  const int extra = field.per_node ? 1 : 0;
+  const int n0 = b.cells[0] + extra, n1 = b.cells[1] + extra, n2 = b.cells[2] + extra;
+  const int64_t s0 = field.stride[0], s1 = field.stride[1], s2 = field.stride[2];
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (int k = 0; k < n2; ++k)
+    for (int j = 0; j < n1; ++j) {
+      const double* row = field.values + k * s2 + j * s1;
+      double row_lo = row[0], row_hi = row[0];
+      bool nan = false;
+      for (int i = 0; i < n0; ++i) {
+        const double v = row[i * s0];
+        nan |= v != v;
+        row_lo = std::min(row_lo, v), row_hi = std::max(row_hi, v);
+      }
+      if (nan) return false;  // a NaN sample is counted when composited
+      lo = std::min(lo, row_lo), hi = std::max(hi, row_hi);
+      // A wider range is transparent only if the narrower one is: stop at the first
+      // row that shows (most visible bricks cost a row or two).
+      if (!transparent.all_transparent(lo, hi)) return false;
+    }
+  return true;
+}
+
 std::vector<int64_t> direct_stage1(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,
-                                   int64_t large_element_samples, SampleStore& store, DirectStats& stats) {
+                                   const DirectOptions& options, SampleStore& store, DirectStats& stats) {
   const int64_t n = int64_t(bricks.size());
   std::vector<Footprint> fps(n);
-#pragma omp parallel for schedule(static, 64)
-  for (int64_t i = 0; i < n; ++i) fps[i] = brick_footprint(bricks[i], frame, rays, large_element_samples);
+  const bool skip = options.skip_transparent;
+  const TransparentValues transparent(options.opacity);
+  std::vector<char> is_transparent(n, 0);
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int64_t i = 0; i < n; ++i) {
+    if (skip && brick_transparent(bricks[i], options.opacity_channel, transparent)) {
+      is_transparent[i] = 1;
+      continue;
+    }
+    fps[i] = brick_footprint(bricks[i], frame, rays, options.large_element_samples);
+  }
   std::vector<int64_t> small, deferred;
   std::vector<Footprint> small_fps;
   for (int64_t i = 0; i < n; ++i) {
-    if (fps[i].status == Footprint::Culled || fps[i].lattice_points == 0) ++stats.bricks_culled;
+    if (is_transparent[i]) ++stats.bricks_transparent;
+    else if (fps[i].status == Footprint::Culled || fps[i].lattice_points == 0) ++stats.bricks_culled;
     else if (fps[i].status == Footprint::Large) deferred.push_back(i);
     else small.push_back(i), small_fps.push_back(fps[i]);
   }

@@ -23,6 +23,8 @@
 
 namespace hybridvr {
 
+class TransparentValues;  // transparency.h
+
 /// Sample positions in world space, relative to a reference point the caller chose
 /// (node coordinates are relative to the same point, which keeps the digits of data
 /// far from the origin): camera basis rows and the eye.
@@ -52,8 +54,23 @@ struct GridBlock {
 
 struct DirectStats {
   int64_t bricks_sampled = 0, bricks_deferred = 0, bricks_culled = 0;
+  int64_t bricks_transparent = 0;  // every value its cells interpolate maps to zero opacity: left out
   int64_t samples_written = 0;
 };
+
+struct DirectOptions {
+  /// A brick whose screen box holds more lattice points than this is deferred.
+  int64_t large_element_samples = 100;
+  /// Leave out bricks whose opacity-channel values (the nodes its cells interpolate,
+  /// or its cell values) all map to zero opacity in `opacity` (transparency.h).
+  bool skip_transparent = false;
+  Table1D opacity;
+  int opacity_channel = 0;
+};
+
+/// True when every value of `channel` that brick `b`'s samples interpolate (its nodes
+/// 0..cells per axis, or its cells) maps to zero opacity and none is NaN.
+bool brick_transparent(const GridBlock& b, int channel, const TransparentValues& transparent);
 
 /// Cells per brick edge along an axis of `cells` cells: at least 8, and at most about
 /// 16 bricks per axis, so per-brick overhead stays flat in the grid size.
@@ -65,9 +82,10 @@ std::vector<GridBlock> grid_bricks(const GridBlock& grid);
 Footprint brick_footprint(const GridBlock& brick, const Frame& frame, const WorldRays& rays,
                           int64_t large_element_samples);
 
-/// Stage 1: samples the small bricks; returns the indices (into `bricks`) of the large ones.
+/// Stage 1: samples the small bricks; returns the indices (into `bricks`) of the large
+/// ones (transparent bricks, with options.skip_transparent, are neither).
 std::vector<int64_t> direct_stage1(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,
-                                   int64_t large_element_samples, SampleStore& store, DirectStats& stats);
+                                   const DirectOptions& options, SampleStore& store, DirectStats& stats);
 
 /// Stage 3: samples `bricks` over the tiles in `own_tiles` only.
 void direct_stage3(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,

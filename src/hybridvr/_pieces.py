@@ -249,7 +249,9 @@ class GridPiece(PieceSampler):
 
     def stage1(self, store, stats, threshold):
         s = self.scene
-        self.deferred, core_stats = _core.direct_stage1(store, self.grid, s.core_frame, s.world_basis, threshold)
+        self.deferred, core_stats = _core.direct_stage1(store, self.grid, s.core_frame, s.world_basis, threshold,
+                                                        s.tables.opacity_table, s.tables.opacity_domain,
+                                                        s.opacity_channel, skip_transparent=True)
         _count(stats, core_stats, "stage1")
 
     def footprints(self):

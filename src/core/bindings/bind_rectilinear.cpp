@@ -1,6 +1,7 @@
 // Direct sampling of rectilinear grids: a grid block's arrays, stage 1 and stage 3.
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
 #include <nanobind/stl/unique_ptr.h>
 #include <nanobind/stl/vector.h>
 
@@ -66,7 +67,8 @@ WorldRays rays_from(const CArray<double, nb::shape<4, 3>>& basis) {
 
 nb::dict stats_dict(const DirectStats& s) {
   return counters({{"elements_sampled", s.bricks_sampled}, {"elements_deferred", s.bricks_deferred},
-                   {"elements_culled", s.bricks_culled}, {"samples_written", s.samples_written}});
+                   {"elements_culled", s.bricks_culled}, {"elements_transparent", s.bricks_transparent},
+                   {"samples_written", s.samples_written}});
 }
 
 /// The bricks of `grids`: every brick of each grid when `bricks[i]` is None, else the listed ones.
@@ -90,12 +92,23 @@ std::vector<GridBlock> selected_bricks(const std::vector<const GridArrays*>& gri
 }
 
 nb::tuple stage1(SampleStore& store, const GridArrays& grid, const Frame& frame,
-                 const CArray<double, nb::shape<4, 3>>& basis, int64_t large_element_samples) {
-  const std::vector<GridBlock> bricks = grid_bricks(grid.block());
+                 const CArray<double, nb::shape<4, 3>>& basis, int64_t large_element_samples,
+                 const CArray<float, nb::ndim<1>>& opacity_table, std::pair<double, double> opacity_domain,
+                 int opacity_channel, bool skip_transparent) {
+  const GridBlock whole = grid.block();
+  if (opacity_channel < 0 || opacity_channel >= whole.channels)
+    throw std::invalid_argument("direct_stage1: opacity_channel " + std::to_string(opacity_channel) +
+                                " out of range for " + std::to_string(whole.channels) + " field(s)");
+  const std::vector<GridBlock> bricks = grid_bricks(whole);
   const WorldRays rays = rays_from(basis);
+  DirectOptions options;
+  options.large_element_samples = large_element_samples;
+  options.opacity = table_from(opacity_table.data(), opacity_table.size(), opacity_domain, 1);
+  options.opacity_channel = opacity_channel;
+  options.skip_transparent = skip_transparent;
   DirectStats stats;
   std::vector<int64_t> deferred =
-      run_cancellable([&] { return direct_stage1(bricks, frame, rays, large_element_samples, store, stats); });
+      run_cancellable([&] { return direct_stage1(bricks, frame, rays, options, store, stats); });
   const size_t n = deferred.size();
   return nb::make_tuple(to_numpy(std::move(deferred), {n}), stats_dict(stats));
 }
@@ -157,9 +170,12 @@ void bind_rectilinear(nb::module_& m) {
         return std::array<int, 3>{b.cells[0], b.cells[1], b.cells[2]};
       });
   m.def("direct_stage1", &stage1, nb::arg("store"), nb::arg("grid"), nb::arg("frame"), nb::arg("basis"),
-        nb::arg("large_element_samples"),
+        nb::arg("large_element_samples"), nb::arg("opacity_table"), nb::arg("opacity_domain"),
+        nb::arg("opacity_channel"), nb::kw_only(), nb::arg("skip_transparent") = false,
         "Stage 1: samples the grid's small bricks; returns (deferred brick indices, stats). basis (4, 3): eye, "
-        "right, up, forward, relative to the grid's reference point.");
+        "right, up, forward, relative to the grid's reference point. With skip_transparent, bricks whose "
+        "opacity-channel values (every node their cells interpolate, ghost nodes included) all map to zero "
+        "opacity are neither sampled nor deferred (stats['elements_transparent']): the picture is the same bits.");
   m.def("direct_stage3", &stage3, nb::arg("store"), nb::arg("grids"), nb::arg("bricks"), nb::arg("frame"),
         nb::arg("basis"), nb::arg("tiles"),
         "Stage 3: samples the listed bricks of each grid (None: all of it) over the listed tiles only.");
