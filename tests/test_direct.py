@@ -151,6 +151,32 @@ def test_field_layouts_agree():
     assert np.array_equal(images[0], images[1]) and np.array_equal(images[0], images[2])
 
 
+@pytest.mark.parametrize("cell", [False, True])
+def test_float32_and_float16_values_sample_as_their_float64_widening(cell):
+    """float32 values are read as they are (no float64 copy), float16 converted: the
+    picture is the same bits as from the float64 widening, also across ranks (the
+    deferred bricks' packets keep the dtype)."""
+    grid = make_grid(uniform=False, n=(21, 17, 19), cell=cell)
+    data = grid.cell_data if cell else grid.point_data
+    x, y, z = grid.axes
+    kw = dict(width=64, height=48, samples=64, sampler="direct")
+    for dtype in (np.float32, np.float16):
+        narrow = data["f"].astype(dtype)
+        grids = [hybridvr.RectilinearGrid(x, y, z, **{"cell_data" if cell else "point_data": {"f": v}})
+                 for v in (narrow, narrow.astype(np.float64))]
+        narrow_image, wide_image = (hybridvr.render(g, "f", **kw).rgba for g in grids)
+        np.testing.assert_array_equal(narrow_image.view(np.uint32), wide_image.view(np.uint32))
+        assert wide_image[..., 3].max() > 0.1
+        parallel = hybridvr.render(grids[0], "f", comm=SimulatedComm(3), **kw)
+        np.testing.assert_array_equal(parallel.rgba.view(np.uint32), wide_image.view(np.uint32))
+
+
+def test_the_core_takes_only_float64_or_float32_grid_values():
+    axis = np.linspace(0.0, 1.0, 3)
+    with pytest.raises(ValueError, match="grid: field 0 must be float64 or float32"):
+        _core.GridArrays(axis, axis, axis, [np.zeros((3, 3, 3), dtype=np.int32)], [True], [True] * 3).cells
+
+
 def test_vector_field_magnitude_and_component():
     grid = make_grid(n=(6, 6, 6))
     v = np.stack([grid.point_data["f"], 2 * grid.point_data["f"], np.zeros_like(grid.point_data["f"])], axis=-1)

@@ -17,9 +17,9 @@ GridBlock GridBlock::sub_block(const int lo[3], const int hi[3]) const {
     b.cells[a] = hi[a] - lo[a];
     b.closed_hi[a] = closed_hi[a] && hi[a] == cells[a];
   }
-  for (int c = 0; c < channels; ++c)
-    b.fields[c].values = fields[c].values + lo[0] * fields[c].stride[0] + lo[1] * fields[c].stride[1] +
-                         lo[2] * fields[c].stride[2];
+  for (int c = 0; c < std::min(channels, kMaxChannels); ++c)
+    b.fields[c] = fields[c].shifted(lo[0] * fields[c].stride[0] + lo[1] * fields[c].stride[1] +
+                                    lo[2] * fields[c].stride[2]);
   return b;
 }
 
@@ -67,17 +67,23 @@ inline int walk_cell(const double* axis, int cells, double p, int i) {
   return i;
 }
 
+template <typename T>
+inline void load_corners_of(const GridField& field, const T* v, double (&corners)[8]) {
+  if (!field.per_node) {
+    corners[0] = double(v[0]);
+    return;
+  }
+  const int64_t sx = field.stride[0], sy = field.stride[1], sz = field.stride[2];
+  for (int n = 0; n < 8; ++n) corners[n] = double(v[(n & 1 ? sx : 0) + (n & 2 ? sy : 0) + (n & 4 ? sz : 0)]);
+}
+
 /// The values at the 8 corners of a cell (x fastest), or the cell's value in [0].
 inline void load_corners(const GridBlock& b, const int cell[3], double (&corners)[kMaxChannels][8]) {
   for (int c = 0; c < b.channels; ++c) {
     const GridField& field = b.fields[c];
-    const double* v = field.values + cell[0] * field.stride[0] + cell[1] * field.stride[1] + cell[2] * field.stride[2];
-    if (!field.per_node) {
-      corners[c][0] = v[0];
-      continue;
-    }
-    const int64_t sx = field.stride[0], sy = field.stride[1], sz = field.stride[2];
-    for (int n = 0; n < 8; ++n) corners[c][n] = v[(n & 1 ? sx : 0) + (n & 2 ? sy : 0) + (n & 4 ? sz : 0)];
+    const int64_t at = cell[0] * field.stride[0] + cell[1] * field.stride[1] + cell[2] * field.stride[2];
+    if (field.single) load_corners_of(field, static_cast<const float*>(field.values) + at, corners[c]);
+    else load_corners_of(field, static_cast<const double*>(field.values) + at, corners[c]);
   }
 }
 
@@ -233,11 +239,11 @@ bool brick_transparent(const GridBlock& b, int channel, const TransparentValues&
   double lo = std::numeric_limits<double>::infinity(), hi = -lo;
   for (int k = 0; k < n2; ++k)
     for (int j = 0; j < n1; ++j) {
-      const double* row = field.values + k * s2 + j * s1;
-      double row_lo = row[0], row_hi = row[0];
+      const int64_t row = k * s2 + j * s1;
+      double row_lo = field.at(row), row_hi = row_lo;
       bool nan = false;
       for (int i = 0; i < n0; ++i) {
-        const double v = row[i * s0];
+        const double v = field.at(row + i * s0);
         nan |= v != v;
         row_lo = std::min(row_lo, v), row_hi = std::max(row_hi, v);
       }

@@ -33,11 +33,26 @@ struct WorldRays {
 };
 
 /// One field of a grid block: node values (cells + 1 per axis) or cell values, with
-/// element strides per axis (numpy arrays of any layout cross without copies).
+/// element strides per axis (numpy arrays of any layout cross without copies), stored
+/// as float64 or float32: float32 data is read as it is (widening to double is exact,
+/// so the samples are the same bits as from a float64 copy, without the copy).
 struct GridField {
-  const double* values = nullptr;
+  const void* values = nullptr;  // element 0 of the block (double or float)
+  bool single = false;           // float32 values
   int64_t stride[3] = {0, 0, 0};
   bool per_node = true;
+
+  /// The value `offset` elements from element 0, as double.
+  double at(int64_t offset) const {
+    return single ? double(static_cast<const float*>(values)[offset]) : static_cast<const double*>(values)[offset];
+  }
+  /// The field shifted by `offset` elements (a sub-block's element 0).
+  GridField shifted(int64_t offset) const {
+    GridField f = *this;
+    f.values = single ? static_cast<const void*>(static_cast<const float*>(values) + offset)
+                      : static_cast<const void*>(static_cast<const double*>(values) + offset);
+    return f;
+  }
 };
 
 /// A block of cells: node coordinates axis[a][0 .. cells[a]] on each axis.

@@ -235,7 +235,10 @@ class GridPiece(PieceSampler):
         self.axes = [np.ascontiguousarray(a - r) for a, r in zip(piece.axes, reference)]
         # The grid's far faces belong to the blocks that reach them (half-open elsewhere).
         self.closed = [bool(a[-1] == h) for a, h in zip(piece.axes, hi)]
-        self.fields, self.values_inf = sampled_fields(piece, scene)
+        fields, self.values_inf = sampled_fields(piece, scene)
+        # The core reads float64 and float32 values as they are (no float64 copy of a
+        # float32 grid); other dtypes (float16, longdouble) are converted.
+        self.fields = [(v if v.dtype in (np.float32, np.float64) else v.astype(np.float64), p) for v, p in fields]
         self.grid = _core.GridArrays(*self.axes, [v for v, _ in self.fields], [p for _, p in self.fields], self.closed)
         self.cells = [len(a) - 1 for a in self.axes]
 

@@ -32,7 +32,8 @@ class SelectedField:
     name : str
         The field's name as requested, e.g. ``"velocity:magnitude"``.
     values : (N,) float64 ndarray
-        One value per node (``per_node``) or per cell.
+        One value per node (``per_node``) or per cell (a grid's are shaped like its
+        nodes or cells, and a float32 scalar field of a grid stays float32: no copy).
     per_node : bool
     """
 
@@ -48,8 +49,10 @@ class SelectedField:
         return float(finite.min()), float(finite.max())
 
 
-def _scalar_from(values, name, component, item_ndim=1):
-    """A float64 view of a scalar field or of a vector field's component/magnitude.
+def _scalar_from(values, name, component, item_ndim=1, keep_float32=False):
+    """A float64 view of a scalar field or of a vector field's component/magnitude
+    (with `keep_float32`, a float32 scalar field as it is: widening it is exact, and
+    the direct grid sampler reads float32 without the copy).
 
     The first `item_ndim` axes index the points or cells (1 for meshes and clouds, 3
     for grids); a vector field has one more axis, its components.
@@ -57,6 +60,8 @@ def _scalar_from(values, name, component, item_ndim=1):
     if values.ndim == item_ndim:
         if component is not None:
             raise FieldError(f"field {name!r} is a scalar; it has no component {component!r}")
+        if keep_float32 and values.dtype == np.float32:
+            return values
         return np.asarray(values, dtype=np.float64)
     k = values.shape[-1]
     if component in (None, "magnitude"):
@@ -189,12 +194,13 @@ def histogram_bars(counts):
     return "".join(_BARS[int(h)] for h in heights)
 
 
-def select_field(point_data, cell_data, spec, item_ndim=1):
+def select_field(point_data, cell_data, spec, item_ndim=1, keep_float32=False):
     """Find field `spec` ("name", "name:magnitude", "name:x", "name:1") among the data.
 
     ``spec=None`` takes :func:`default_field`'s (the first point field, else cell field,
     that is not an identifier or bookkeeping column). The first `item_ndim` axes of a
-    field index its points or cells (3 for grids).
+    field index its points or cells (3 for grids). With `keep_float32`, a float32
+    scalar field is returned as it is (not widened to float64).
 
     Raises
     ------
@@ -211,7 +217,7 @@ def select_field(point_data, cell_data, spec, item_ndim=1):
     component = component or None
     for data, per_node in ((point_data, True), (cell_data, False)):
         if name in data:
-            return SelectedField(spec, _scalar_from(data[name], name, component, item_ndim), per_node)
+            return SelectedField(spec, _scalar_from(data[name], name, component, item_ndim, keep_float32), per_node)
     raise missing_field(name, [*point_data, *cell_data])
 
 

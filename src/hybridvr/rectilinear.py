@@ -143,8 +143,9 @@ class RectilinearGrid:
 
     def field(self, spec=None):
         """The :class:`~hybridvr.mesh.SelectedField` named by `spec`, shaped like the
-        grid's nodes (node fields) or cells."""
-        return select_field(self.point_data, self.cell_data, spec, item_ndim=3)
+        grid's nodes (node fields) or cells; float32 scalar fields stay float32 (a large
+        grid is not copied to float64: the direct sampler reads float32 as it is)."""
+        return select_field(self.point_data, self.cell_data, spec, item_ndim=3, keep_float32=True)
 
     def split(self, n):
         """`n` blocks of about equal cell counts (recursive bisection of the cell box

@@ -20,8 +20,9 @@ namespace hybridvr::bindings {
 namespace {
 
 using Axis = CArray<double, nb::ndim<1>>;
-// Any strides: numpy views (transposes, slices of the user's arrays) cross without copies.
-using Field3 = nb::ndarray<const double, nb::ndim<3>, nb::device::cpu>;
+// Any strides: numpy views (transposes, slices of the user's arrays) cross without copies;
+// float64 or float32 (read as they are), nothing else (the caller converts).
+using Field3 = nb::ndarray<nb::ro, nb::ndim<3>, nb::device::cpu>;
 
 /// One grid block's arrays as Python hands them over (node coordinates relative to the
 /// render's reference point).
@@ -51,7 +52,11 @@ struct GridArrays {
                                       " values along axis " + std::to_string(a) + ", expected " + std::to_string(want));
         b.fields[c].stride[a] = fields[c].stride(a);
       }
+      const nb::dlpack::dtype dtype = fields[c].dtype();
+      if (dtype != nb::dtype<double>() && dtype != nb::dtype<float>())
+        throw std::invalid_argument("grid: field " + std::to_string(c) + " must be float64 or float32");
       b.fields[c].values = fields[c].data();
+      b.fields[c].single = dtype == nb::dtype<float>();
       b.fields[c].per_node = per_node[c];
     }
     return b;

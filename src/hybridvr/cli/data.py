@@ -137,7 +137,7 @@ def _log_fields(data, color_spec, opacity_spec):
                 f"--scale log: field {spec!r} has {int(bad.sum())} value(s) <= 0 (the smallest is "
                 f"{float(values[bad].min()):g}); log10 needs positive values (NaN is fine: it stays transparent)")
         name = f"log10({spec})"
-        (data.point_data if selected.per_node else data.cell_data)[name] = np.log10(values)
+        (data.point_data if selected.per_node else data.cell_data)[name] = np.log10(np.asarray(values, dtype=np.float64))
         names.append(name)
     return names[0], None if opacity_spec is None else names[-1]
 

@@ -48,7 +48,7 @@ def _specs(piece, comm, field, opacity_field, log):
                              "(NaN is fine: it stays transparent)")
         if name not in store:
             with np.errstate(invalid="ignore"):
-                store[name] = np.log10(selected.values)
+                store[name] = np.log10(np.asarray(selected.values, dtype=np.float64))  # grids' float32 too
         names.append(name)
     return names[0], (None if opacity_field is None else names[-1])
 
