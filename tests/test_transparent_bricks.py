@@ -123,3 +123,30 @@ def test_a_visible_table_skips_nothing_and_the_opacity_channel_is_checked():
     assert stats["elements_transparent"] == 0
     with pytest.raises(ValueError, match="opacity_channel 1 out of range"):
         _core.direct_stage1(store, arrays, frame.core, basis, 2**62, visible, tables.opacity_domain, 1)
+
+
+def test_the_opacity_channel_decides_with_two_fields():
+    """Colour from one field, opacity from another: bricks are skipped by the opacity
+    field's values (where the colour field is visible everywhere), with the same bits."""
+    opacity_values = field()
+    colour_values = np.ascontiguousarray(opacity_values[::-1])  # visible where opacity is not, and vice versa
+    _, tables = tables_for(opacity_values)
+    frame, basis, _ = scene(opacity_values)
+    c = np.linspace(-1.0, 1.0, N)
+    reference = np.full(3, -1.0)
+    arrays = _core.GridArrays(*(c - r for r in reference), [colour_values, opacity_values], [True, True],
+                              [True, True, True])
+    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table,
+                                    tables.opacity_domain)
+    options = _core.CompositeOptions(transfer, unit_distance=0.05, opacity_channel=1)
+    images, counts = [], []
+    for skip in (False, True):
+        store = _core.SampleStore(W, H, S, 2)
+        deferred, stats = _core.direct_stage1(store, arrays, frame.core, basis, 2**62, tables.opacity_table,
+                                              tables.opacity_domain, 1, skip_transparent=skip)
+        rgba, _ = _core.stage3_composite([_core.direct_work([arrays], [deferred], frame.core, basis)], store,
+                                         frame.core, options)
+        images.append(rgba)
+        counts.append(stats["elements_transparent"])
+    np.testing.assert_array_equal(images[1].view(np.uint32), images[0].view(np.uint32))
+    assert counts[0] == 0 and counts[1] > 0.3 * 125
