@@ -42,7 +42,8 @@ def sample_direct(grid, camera, width=24, height=20, samples=40, large=100, fiel
                               [selected.per_node], [True, True, True])
     store = _core.SampleStore(width, height, samples, 1)
     core_frame = frame.core
-    deferred, _ = _core.direct_stage1(store, arrays, core_frame, basis, large)
+    visible = np.ones(2, dtype=np.float32)  # skip_transparent is off: the table is not read
+    deferred, _ = _core.direct_stage1(store, arrays, core_frame, basis, large, visible, (0.0, 1.0), 0)
     _core.direct_stage3(store, [arrays], [deferred], core_frame, basis, np.arange(store.num_tiles, dtype=np.int32))
     where, values = store.sample_list()
     return frame, where, values[:, 0]
@@ -148,6 +149,32 @@ def test_field_layouts_agree():
     as_flat = hybridvr.RectilinearGrid(x, y, z, point_data={"f": f.ravel(order="F")})
     images = [hybridvr.render(g, "f", width=40, height=32, samples=30).rgba for g in (grid, as_zyx, as_flat)]
     assert np.array_equal(images[0], images[1]) and np.array_equal(images[0], images[2])
+
+
+@pytest.mark.parametrize("cell", [False, True])
+def test_float32_and_float16_values_sample_as_their_float64_widening(cell):
+    """float32 values are read as they are (no float64 copy), float16 converted: the
+    picture is the same bits as from the float64 widening, also across ranks (the
+    deferred bricks' packets keep the dtype)."""
+    grid = make_grid(uniform=False, n=(21, 17, 19), cell=cell)
+    data = grid.cell_data if cell else grid.point_data
+    x, y, z = grid.axes
+    kw = dict(width=64, height=48, samples=64, sampler="direct")
+    for dtype in (np.float32, np.float16):
+        narrow = data["f"].astype(dtype)
+        grids = [hybridvr.RectilinearGrid(x, y, z, **{"cell_data" if cell else "point_data": {"f": v}})
+                 for v in (narrow, narrow.astype(np.float64))]
+        narrow_image, wide_image = (hybridvr.render(g, "f", **kw).rgba for g in grids)
+        np.testing.assert_array_equal(narrow_image.view(np.uint32), wide_image.view(np.uint32))
+        assert wide_image[..., 3].max() > 0.1
+        parallel = hybridvr.render(grids[0], "f", comm=SimulatedComm(3), **kw)
+        np.testing.assert_array_equal(parallel.rgba.view(np.uint32), wide_image.view(np.uint32))
+
+
+def test_the_core_takes_only_float64_or_float32_grid_values():
+    axis = np.linspace(0.0, 1.0, 3)
+    with pytest.raises(ValueError, match="grid: field 0 must be float64 or float32"):
+        _core.GridArrays(axis, axis, axis, [np.zeros((3, 3, 3), dtype=np.int32)], [True], [True] * 3).cells
 
 
 def test_vector_field_magnitude_and_component():

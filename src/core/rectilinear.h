@@ -23,6 +23,8 @@
 
 namespace hybridvr {
 
+class TransparentValues;  // transparency.h
+
 /// Sample positions in world space, relative to a reference point the caller chose
 /// (node coordinates are relative to the same point, which keeps the digits of data
 /// far from the origin): camera basis rows and the eye.
@@ -31,11 +33,26 @@ struct WorldRays {
 };
 
 /// One field of a grid block: node values (cells + 1 per axis) or cell values, with
-/// element strides per axis (numpy arrays of any layout cross without copies).
+/// element strides per axis (numpy arrays of any layout cross without copies), stored
+/// as float64 or float32: float32 data is read as it is (widening to double is exact,
+/// so the samples are the same bits as from a float64 copy, without the copy).
 struct GridField {
-  const double* values = nullptr;
+  const void* values = nullptr;  // element 0 of the block (double or float)
+  bool single = false;           // float32 values
   int64_t stride[3] = {0, 0, 0};
   bool per_node = true;
+
+  /// The value `offset` elements from element 0, as double.
+  double at(int64_t offset) const {
+    return single ? double(static_cast<const float*>(values)[offset]) : static_cast<const double*>(values)[offset];
+  }
+  /// The field shifted by `offset` elements (a sub-block's element 0).
+  GridField shifted(int64_t offset) const {
+    GridField f = *this;
+    f.values = single ? static_cast<const void*>(static_cast<const float*>(values) + offset)
+                      : static_cast<const void*>(static_cast<const double*>(values) + offset);
+    return f;
+  }
 };
 
 /// A block of cells: node coordinates axis[a][0 .. cells[a]] on each axis.
@@ -52,8 +69,23 @@ struct GridBlock {
 
 struct DirectStats {
   int64_t bricks_sampled = 0, bricks_deferred = 0, bricks_culled = 0;
+  int64_t bricks_transparent = 0;  // every value its cells interpolate maps to zero opacity: left out
   int64_t samples_written = 0;
 };
+
+struct DirectOptions {
+  /// A brick whose screen box holds more lattice points than this is deferred.
+  int64_t large_element_samples = 100;
+  /// Leave out bricks whose opacity-channel values (the nodes its cells interpolate,
+  /// or its cell values) all map to zero opacity in `opacity` (transparency.h).
+  bool skip_transparent = false;
+  Table1D opacity;
+  int opacity_channel = 0;
+};
+
+/// True when every value of `channel` that brick `b`'s samples interpolate (its nodes
+/// 0..cells per axis, or its cells) maps to zero opacity and none is NaN.
+bool brick_transparent(const GridBlock& b, int channel, const TransparentValues& transparent);
 
 /// Cells per brick edge along an axis of `cells` cells: at least 8, and at most about
 /// 16 bricks per axis, so per-brick overhead stays flat in the grid size.
@@ -65,9 +97,10 @@ std::vector<GridBlock> grid_bricks(const GridBlock& grid);
 Footprint brick_footprint(const GridBlock& brick, const Frame& frame, const WorldRays& rays,
                           int64_t large_element_samples);
 
-/// Stage 1: samples the small bricks; returns the indices (into `bricks`) of the large ones.
+/// Stage 1: samples the small bricks; returns the indices (into `bricks`) of the large
+/// ones (transparent bricks, with options.skip_transparent, are neither).
 std::vector<int64_t> direct_stage1(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,
-                                   int64_t large_element_samples, SampleStore& store, DirectStats& stats);
+                                   const DirectOptions& options, SampleStore& store, DirectStats& stats);
 
 /// Stage 3: samples `bricks` over the tiles in `own_tiles` only.
 void direct_stage3(const std::vector<GridBlock>& bricks, const Frame& frame, const WorldRays& rays,
