@@ -47,7 +47,7 @@ sys.path.insert(0, str(HERE))
 
 import bench_unstructured as bu  # noqa: E402  (helpers shared with the unstructured benchmark)
 from bench_unstructured import (  # noqa: E402
-    COLOR_POINTS, COLORMAP, DEFAULT_CACHE, FIELD, FROZEN_ENV, OPACITY, VTK_INSTALL_HINT,
+    COLOR_POINTS, COLORMAP, DEFAULT_CACHE, FIELD, FROZEN_ENV, OPACITY_FRACTIONS, UNIT_DISTANCE, VTK_INSTALL_HINT,
     core_build, find_vtk_python, fmt_seconds, freeze_hybridvr, import_frozen_hybridvr, load_png, log,
     machine_text, make_camera, parse_size, peak_rss_mb, psnr, python_sources_sha, save_png, stage_text,
     wait_quiet, write_json)
@@ -157,6 +157,12 @@ def run_worker(kind, spec, timeout, env=None, python=None):
         bu.__file__ = saved
 
 
+def _opacity_points(value_range):
+    """The speed issues' opacity: 0 at the minimum, 0.03 at 25 % of the range, 0.9 at the maximum."""
+    lo, hi = value_range
+    return [(lo + f * (hi - lo), a) for f, a in OPACITY_FRACTIONS]
+
+
 def _scene_record(tf, camera, frame, bounds, unit_distance, value_range, size, samples):
     """The scene exactly as hybridvr rendered it, for the VTK worker (JSON)."""
     lo, hi = value_range
@@ -171,7 +177,7 @@ def _scene_record(tf, camera, frame, bounds, unit_distance, value_range, size, s
         "unit_distance": float(unit_distance),
         "density_range": [lo, hi],
         "colors": [[float(v), *map(float, c)] for v, c in zip(colour_values, tf.color(colour_values, (lo, hi)))],
-        "opacity": [list(map(float, p)) for p in OPACITY],
+        "opacity": [list(map(float, p)) for p in _opacity_points(value_range)],
         "bounds": list(bounds),
     }
 
@@ -182,7 +188,6 @@ def worker_hybridvr(spec):
         limit = int(spec["memory_limit_gb"] * 2**30)
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     hybridvr = import_frozen_hybridvr()
-    from hybridvr.transfer import default_unit_distance
 
     out = {"renderer": "hybridvr", "ok": False, "python": sys.executable,
            "hybridvr_version": hybridvr.__version__, "core_build": core_build(),
@@ -213,8 +218,9 @@ def worker_hybridvr(spec):
     out["dims"] = list(grid.dims)
     flush()  # a timeout still leaves the load time and size
 
-    unit_distance = default_unit_distance(grid.bounds)
-    tf = hybridvr.TransferFunction(colormap=COLORMAP, opacity=OPACITY, unit_distance=unit_distance)
+    unit_distance = UNIT_DISTANCE
+    lo, hi = float(np.min(values)), float(np.max(values))
+    tf = hybridvr.TransferFunction(colormap=COLORMAP, opacity=_opacity_points((lo, hi)), unit_distance=unit_distance)
     camera = make_camera(hybridvr, grid.bounds, spec["camera"])
     width, height = spec["size"]
     sampler = "direct" if spec["grid"] == "rectilinear" else "auto"
@@ -240,7 +246,6 @@ def worker_hybridvr(spec):
         flush()
     best = min(runs, key=lambda r: r["seconds"])
     frame = result.frame
-    lo, hi = float(np.min(values)), float(np.max(values))
     out["scene"] = _scene_record(tf, camera, frame, grid.bounds, unit_distance, (lo, hi),
                                  (width, height), spec["samples"])
     out.update(best)
@@ -481,7 +486,7 @@ def main(argv=None):
         "load_threshold": args.load_threshold, "frozen_hybridvr": bool(frozen),
         "hybridvr_python_sha": python_sources_sha((frozen / "hybridvr") if frozen
                                                   else Path(hybridvr.__file__).parent),
-        "colormap": COLORMAP, "opacity": OPACITY, "unit_distance": "diagonal/100",
+        "colormap": COLORMAP, "opacity_fractions": OPACITY_FRACTIONS, "unit_distance": UNIT_DISTANCE,
         "field": {"grid": f"uniform n^3 on [-1, 1]^3 (origin {list(ORIGIN)}, spacing 2/(n-1))",
                   "blobs (cx, cy, cz, sigma, height)": [list(b) for b in BLOBS],
                   "wave": f"{WAVE_AMPLITUDE} * (0.5 + 0.5 sin({WAVE[0][0]} x + {WAVE[0][1]}) "
