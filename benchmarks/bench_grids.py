@@ -228,7 +228,7 @@ def worker_hybridvr(spec):
         wall = time.perf_counter() - t
         s = result.stats
         runs.append({"seconds": wall, "stages": dict(s["seconds"]),
-                     "stages_total": float(sum(s["seconds"].values())),
+                     "stages_total": float(s["seconds"]["total"]),
                      "samples": int(s["samples_stage1"] + s["samples_stage3"]),
                      "samples_stage1": int(s["samples_stage1"]),
                      "samples_stage3": int(s["samples_stage3"]),

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from _cli import messages
 from hybridvr import UnstructuredMesh
 from hybridvr.cli import DEMO_KINDS, main
 from hybridvr.demo import demo_curvilinear, demo_grid, demo_points, demo_tets
@@ -108,7 +109,7 @@ def test_simulate_every_npz_kind_matches_serial(kind, tmp_path, capsys):
     assert main(["render", str(path), *common, "-o", str(serial)]) == 0
     # 7 ranks: more than the curvilinear grid's 5 cell layers, so its pieces are unstructured.
     assert main(["simulate", str(path), "--ranks", "7", *common, "-o", str(simulated)]) == 0
-    assert "7 ranks" in capsys.readouterr().out
+    assert "7 ranks" in capsys.readouterr().err  # the per-rank table
     a, b = np.load(serial), np.load(simulated)
     if kind == "points":  # the ranks' kernel totals are added in another order: rounding only
         np.testing.assert_allclose(a, b, atol=1e-4)
@@ -133,7 +134,7 @@ def test_bad_sampler_or_kind_is_one_line_and_exit_2(argv, message, tmp_path, cap
              if "{" + kind + "}" in argv}
     argv = [a.format(**files) if a.startswith("{") else a for a in argv] + ["--size", "8x8", "--samples", "4"]
     assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)
     assert len(err) == 1 and err[0].startswith("hybridvr: error:") and message in err[0], err
     assert not (tmp_path / "demo.png").exists()
 
@@ -159,7 +160,7 @@ def test_camera_json(mesh_file, tmp_path):
     (["render", "{mesh}", "--field", "nope"], "field 'nope' not found"),
     (["render", "{mesh}", "-o", "/no/such/folder/x.png"], "folder /no/such/folder does not exist"),
     (["render", "{mesh}", "--samples", "0"], "samples = 0"),
-    (["render", "{mesh}", "--size", "0x10"], "width = 0"),
+    (["render", "{mesh}", "--size", "0x10"], "--size '0x10': expected WIDTHxHEIGHT of positive integers"),
     (["render", "{mesh}", "--zoom", "-1"], "factor"),
     (["render", "{mesh}", "--camera", "nowhere.json"], "--camera nowhere.json"),
 ])
@@ -167,7 +168,7 @@ def test_errors_print_one_line_and_exit_nonzero(argv, message, mesh_file, tmp_pa
     monkeypatch.chdir(tmp_path)
     argv = [a.replace("{mesh}", str(mesh_file)) for a in argv]
     assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)
     assert len(err) == 1 and err[0].startswith("hybridvr: error:") and message in err[0], err
 
 
@@ -175,7 +176,7 @@ def test_bad_file_content_is_a_read_error(tmp_path, capsys):
     bad = tmp_path / "bad.npz"
     bad.write_text("not a zip")
     assert main(["render", str(bad)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()  # hybridvr.load's message, naming the file
+    err = messages(capsys.readouterr().err)  # hybridvr.load's message, naming the file
     assert len(err) == 1 and "bad.npz: not an .npz archive" in err[0], err
 
 
@@ -192,8 +193,9 @@ def test_simulate_prints_the_rank_table_and_writes_the_serial_image(tmp_path, ca
     common = ["--size", "32x24", "--samples", "24"]
     assert main(["render", str(mesh_file), *common, "-o", str(serial)]) == 0
     assert main(["simulate", str(mesh_file), "--ranks", "5", *common, "-o", str(simulated)]) == 0
-    out = capsys.readouterr().out
-    assert "5 ranks" in out and "post-exchange" in out and "samples received" in out
+    captured = capsys.readouterr()
+    err = captured.err  # the per-rank table: stdout stays for --stats JSON
+    assert "5 ranks" in err and "post-exchange" in err and "samples received" in err and not captured.out
     assert np.load(serial).tobytes() == np.load(simulated).tobytes()
     assert main(["simulate", "--ranks", "0", *common, "-o", str(simulated)]) == 2
 
@@ -206,7 +208,7 @@ def test_render_under_mpiexec(mpiexec, tmp_path, mesh_file):
                              *common, "-o", str(parallel), "--stats"], capture_output=True, text=True, timeout=120,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert result.returncode == 0, result.stderr
-    assert "3 ranks" in result.stdout
+    assert "3 ranks" in result.stderr and len(json.loads(result.stdout)["ranks"]) == 3  # the table; the JSON alone
     assert np.load(serial).tobytes() == np.load(parallel).tobytes()
 
 

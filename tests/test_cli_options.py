@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from _cli import messages
 import hybridvr
 from hybridvr import cli
 from hybridvr.cli import main
@@ -67,7 +68,7 @@ def vtu_file(tmp_path):
 
 
 def _one_line_error(capsys, *fragments):
-    err = [line for line in capsys.readouterr().err.strip().splitlines() if not line.startswith("wrote ")]
+    err = messages(capsys.readouterr().err)
     assert len(err) == 1 and err[0].startswith("hybridvr: error:"), err
     for fragment in fragments:
         assert fragment in err[0], err
@@ -447,38 +448,38 @@ def test_demo_crop(tmp_path):
 # Legend
 
 
-def test_legend_changes_only_the_right_edge_band(grid_file, tmp_path):
-    argv = ["render", str(grid_file), "--size", "64x64", "--samples", "16"]
+def test_legend_inside_changes_only_the_right_edge_band(grid_file, tmp_path):
+    argv = ["render", str(grid_file), "--size", "96x96", "--samples", "16"]
     plain, with_legend = tmp_path / "a.png", tmp_path / "b.png"
     assert main([*argv, "-o", str(plain)]) == 0
-    assert main([*argv, "--legend", "-o", str(with_legend)]) == 0
+    assert main([*argv, "--legend", "inside", "-o", str(with_legend)]) == 0
     a, b = (np.asarray(Image.open(p)) for p in (plain, with_legend))
     lo, hi = hybridvr.load(grid_file).field("rho").finite_range()
     colors = TransferFunction().color(np.linspace(lo, hi, 256), (lo, hi))
-    expected, x0 = cli.draw_legend(a, colors, f"{lo:.4g}", f"{hi:.4g}", "rho")
-    assert b.tobytes() == expected.tobytes()  # the render with the legend drawn on it
+    expected, x0 = cli.draw_legend(a, colors, cli.tick_labels((lo, hi)), "rho", inside=True)
+    assert b.shape == a.shape and b.tobytes() == expected.tobytes()  # the render with the legend drawn on it
     columns = np.flatnonzero((a != b).any(axis=(0, 2)))
     assert columns.min() >= x0 > 0 and (a[:, :x0] == b[:, :x0]).all()
-    assert (a[:, 59:62] != b[:, 59:62]).any()  # the bar: 4% of the width, 2 pixels from the edge
     # transparent output: the bar is opaque
-    assert main([*argv, "--legend", "--transparent", "-o", str(tmp_path / "c.png")]) == 0
+    assert main([*argv, "--legend", "inside", "--transparent", "-o", str(tmp_path / "c.png")]) == 0
     rgba = np.asarray(Image.open(tmp_path / "c.png"))
-    assert rgba.shape[2] == 4 and (rgba[20:50, 61, 3] == 255).all()
+    assert rgba.shape[2] == 4 and (rgba[40:60, x0 + 4, 3] == 255).all()
 
 
 def test_draw_legend_band_and_colours():
     image = np.full((200, 300, 3), 40, np.uint8)
     colors = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
-    out, x0 = cli.draw_legend(image, colors, "0.1", "9.9", "density")
-    assert x0 > 300 * 0.6 and (out[:, :x0] == 40).all() and (out[:, x0:] != 40).any()
-    bar = out[:, 300 - 6 - 6]  # a column inside the bar: red at the top, blue at the bottom
+    out, x0 = cli.draw_legend(image, colors, cli.tick_labels((0.1, 9.9)), "density", background=(0.2, 0.2, 0.2))
+    assert x0 == 300 and out.shape[0] == 200 and out.shape[1] > 300 and (out[:, :300] == 40).all()
+    assert (out[:, 300:301] == 51).all()  # the band's edge: the background, 0.2 * 255
+    bar = out[:, 300 + 4 + 2]  # a column inside the bar (margin 4, bar 6 wide): red at the top, blue at the bottom
     red, blue = (np.flatnonzero((bar == c).all(axis=1)) for c in ((255, 0, 0), (0, 0, 255)))
     assert red.size > 50 and blue.size > 50 and red.max() < blue.min()
 
 
 def test_legend_into_npy_is_an_error(grid_file, tmp_path, capsys):
     assert main(["render", str(grid_file), *SMALL, "--legend", "-o", str(tmp_path / "x.npy")]) == 2
-    _one_line_error(capsys, "--legend:", "drawn into PNG images only")
+    _one_line_error(capsys, "--legend:", "drawn into images only (.png, .jpg, .tif)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -492,11 +493,15 @@ def test_info_counts_of_a_vtu(vtu_file, capsys):
     assert "points   24" in out and "cells    7 (tetra: 5, hexahedron: 2)" in out
     assert "bounds   x 0 .. 3, y 0 .. 1, z 0 .. 1" in out
     lines = {line.split()[0]: line.split() for line in out.splitlines()[1:] if line.startswith("  ")}
-    assert lines["T"] == ["T", "point", "1", "float64", "0.5", "3.5", "0"]
-    assert lines["id"][:2] == ["id", "cell"] and lines["id"][4:6] == ["0", "4"]
-    store = 112 * 64 * 32 * 1 * 4  # rounded up to 16-sample bricks
-    assert "100 x 50 x 20 x 1 channel x 4 B" in out and f"= {store / 1e3:.3g} kB" in out
-    assert "upper bound" in out
+    written = meshio.read(vtu_file)
+    T = np.asarray(written.point_data["T"], dtype=np.float64)
+    numbers = [f"{v:.4g}" for v in (T.min(), *np.percentile(T, [1, 50, 99]), T.max())]
+    assert lines["T"][:10] == ["T", "point", "1", "float64", *numbers, "0"]
+    ids = np.concatenate([np.asarray(block, dtype=np.float64) for block in written.cell_data["id"]])
+    counts, _ = np.histogram(ids, bins=cli.HISTOGRAM_BINS, range=(ids.min(), ids.max()))
+    assert lines["id"][:2] == ["id", "cell"] and lines["id"][4] == "0" and lines["id"][8] == "4"
+    assert hybridvr.mesh.histogram_bars(counts) in out  # the id's histogram: bins of the written cell ids
+    assert f"the picture: {100 * 50 * cli.IMAGE_BYTES_PER_PIXEL / 1e3:.3g} kB" in out and "peak: about" in out
 
 
 def test_info_of_a_npy_grid_and_its_memory_estimate(grid_file, capsys):
@@ -505,11 +510,12 @@ def test_info_of_a_npy_grid_and_its_memory_estimate(grid_file, capsys):
     assert "dims     9 x 10 x 11 nodes" in out and "points   990" in out and "cells    720" in out
     assert "spacing  0.5, 0.5, 0.5" in out and "rho   point      1           float32" in out
     estimate = cli.memory_estimate(hybridvr.load(grid_file), 64, 48, 40)
-    assert estimate["store"] == 64 * 48 * 48 * 4 and estimate["data"] == 990 * 4 + (9 + 10 + 11) * 8
+    assert estimate["image"] == 64 * 48 * cli.IMAGE_BYTES_PER_PIXEL and estimate["sampler"] == "direct"
+    assert estimate["copies"] == 990 * 8 and estimate["peak"] >= estimate["now"] + estimate["total"]
     raster = cli.memory_estimate(hybridvr.load(grid_file), 64, 48, 40, sampler="raster")
-    assert raster["hexahedra"] and raster["copies"] > estimate["copies"]
+    assert raster["hexahedra"] and raster["copies"] > estimate["copies"] and raster["elements"] == 720 * 110 + 990 * 48
     kernel = cli.memory_estimate(hybridvr.load(grid_file), 64, 48, 40, sampler="kernel")
-    assert kernel["channels"] == 2
+    assert kernel["sampler"] == "kernel"
 
 
 def test_info_rich_table_and_notes(tmp_path):
@@ -521,7 +527,8 @@ def test_info_rich_table_and_notes(tmp_path):
     buffer = io.StringIO()
     cli.print_info(str(path), "xyz", report, file=buffer, rich=True)
     text = buffer.getvalue()
-    assert "PointCloud" in text and "reader notes" in text and "memory estimate at 32x32x16" in text
+    assert "PointCloud" in text and "reader notes" in text and "memory of a render at 32x32x16" in text
+    assert "p99" in text and "histogram" in text
 
 
 def test_info_errors(tmp_path, capsys):
@@ -597,7 +604,7 @@ view_up = [0.0, 0.0, 1.0]
 @pytest.mark.parametrize("text, message", [
     ('sise = "8x8"', "scene.toml: unknown key 'sise' (did you mean 'size'?)"),
     ('size = "8y8"', "scene.toml: size = '8y8': expected WIDTHxHEIGHT"),
-    ('legend = "yes"', "scene.toml: legend = 'yes': expected true or false"),
+    ('legend = "yes"', "scene.toml: legend = 'yes': expected inside or outside (or, in a scene file, true or false)"),
     ("crop = [0, 1, 0, 1, 0]", "scene.toml: crop = [0, 1, 0, 1, 0]: expected xmin,xmax"),
     ("size = ", "scene.toml: not a valid TOML scene file"),
     ('samples = 8', "render: no input file"),

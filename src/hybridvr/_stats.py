@@ -3,6 +3,8 @@ seconds per stage and the load imbalance."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 #: Counters summed over the ranks (each rank's are in ``stats["ranks"]``).
@@ -10,7 +12,7 @@ SUMMED = ("elements_sampled", "elements_deferred", "elements_skipped_degenerate"
           "samples_stage1", "samples_stage3", "samples_nearest", "samples_overlapping", "samples_sent",
           "samples_received", "elements_sent", "elements_received", "bytes_sent", "bytes_received",
           "sample_store_peak_bytes", "samples_nan", "samples_composited", "kernel_updates", "values_inf")
-#: The stages of a frame, as ``stats["seconds"]`` names them.
+#: The stages of a frame, as ``stats["seconds"]`` names them (with ``"total"``, the whole call).
 STAGES = ("scene", "stage1", "partition", "exchange", "stage3", "composite", "collect")
 
 
@@ -23,6 +25,8 @@ def collect_stats(comm, ranks, seconds, passes):
     stats = {key: sum(r[key] for r in per_rank) for key in SUMMED}
     stats.update(passes=passes, ranks=per_rank)
     stats["seconds"] = {name: seconds.get(name, 0.0) for name in STAGES}
+    # The whole render() call: the stages, and what comes between and before them.
+    stats["seconds"]["total"] = time.perf_counter() - seconds.started
 
     def imbalance(work):
         work = np.asarray(work, dtype=np.float64)

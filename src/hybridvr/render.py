@@ -55,9 +55,10 @@ def _threads(n):
 class _Stopwatch(dict):
     """Seconds per named stage; tells `progress` (if any) when a stage starts."""
 
-    def __init__(self, progress=None):
+    def __init__(self, progress=None, started=None):
         super().__init__()
         self._progress = progress
+        self.started = time.perf_counter() if started is None else started  # for the "total"
 
     @contextlib.contextmanager
     def stage(self, name):
@@ -210,6 +211,7 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
     >>> result.rgba.shape, result.image().dtype
     ((48, 64, 4), dtype('uint8'))
     """
+    started = time.perf_counter()
     data = _foreign_data(data)
     width = _validate.int_in_range(width, "width", 1, MAX_IMAGE_SIZE)
     height = _validate.int_in_range(height, "height", 1, MAX_IMAGE_SIZE)
@@ -241,14 +243,14 @@ def render(data, field=None, *, camera=None, transfer_function=None, width=1024,
                        opacity_field=opacity_field, background=background, background_image=background_image,
                        background_depth=background_depth, large_element_samples=large_element_samples,
                        small_elements=small_elements, early_termination=early_termination, threads=threads,
-                       progress=progress, kernel_options=kernel_options, max_memory=max_memory)
+                       progress=progress, kernel_options=kernel_options, max_memory=max_memory, started=started)
 
 
 def _render(data, comm, *, sampler, field, camera, tf, width, height, samples, opacity_field, background, background_image,
             background_depth, large_element_samples, small_elements, early_termination, threads, progress,
-            kernel_options, max_memory):
+            kernel_options, max_memory, started=None):
     pieces, piece_sampler = _local_pieces(data, comm, sampler)
-    seconds = _Stopwatch(progress)
+    seconds = _Stopwatch(progress, started)
     with seconds.stage("scene"):
         scene, first_ids, camera = _scene_pass(
             comm, pieces, field=field, opacity_field=opacity_field, tf=tf, camera=camera, width=width,

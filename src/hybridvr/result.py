@@ -185,5 +185,5 @@ class RenderResult:
 
     def __repr__(self):
         h, w = self.rgba.shape[:2]
-        seconds = sum(self.stats.get("seconds", {}).values())
+        seconds = self.stats.get("seconds", {}).get("total", 0.0)
         return f"RenderResult({w}x{h}, {seconds:.3f} s)"

@@ -14,10 +14,12 @@ parser             the argparse parser of every subcommand
 data               reading (``hybridvr.load``, a rank's piece under mpiexec), demo data, ``--crop``,
                    ``--scale log`` fields
 transfer_function  the transfer function of ``--colormap/--opacity/--range/--scale``; the demos' looks
-view               the camera of ``--camera/--azimuth/--elevation/--zoom``
-legend             the colour bar of ``--legend``
-rank_table         the per-rank work table (``simulate``, ``--stats``)
-info               ``hybridvr info`` and its memory estimate
+view               the camera of ``--camera/--view/--view-up/--azimuth/--elevation/--zoom``
+legend             the colour bar of ``--legend``: title, 5 ticks, outside the data or inside
+rank_table         the per-rank work table (``simulate``, ``--stats``), on stderr
+progress           the progress of a command's stages on stderr (a rich bar on a terminal, else lines)
+memory             the memory a render needs: ``info``'s estimate, ``render``'s check before it starts
+info               ``hybridvr info``: counts, bounds, per-field percentiles and histograms, memory
 movie_command      ``hybridvr movie``
 render_command     ``hybridvr demo``, ``render`` and ``simulate``
 ================== ==========================================================================
@@ -29,8 +31,9 @@ import sys
 
 from .. import errors
 from .data import READER_OPTIONS, crop, load_file
-from .info import FIELD_COLUMNS, describe, memory_estimate, print_info, run_info
-from .legend import draw_legend
+from .info import FIELD_COLUMNS, HISTOGRAM_BINS, describe, memory_estimate, print_info, run_info
+from .legend import TICKS, draw_legend, tick_labels
+from .memory import IMAGE_BYTES_PER_PIXEL, render_estimate
 from .movie_command import run_movie
 from .options import (COMMAND_DEFAULTS, DEFAULTS, DEMO_KINDS, EXIT_ERROR, KERNEL_CHOICES, ORBIT_DEGREES_PER_FRAME,
                       PARSERS, PATH_FRAMES, SAMPLER_CHOICES, SCALES)
@@ -41,7 +44,8 @@ from .scene import PATH_KEYS, _settings
 from .transfer_function import DEMO_OPACITY, DEMO_POINTS_LOG_RANGE, DEMO_POINTS_OPACITY, _demo_transfer_function
 from .view import DEMO_ZOOM
 
-__all__ = ["COMMAND_DEFAULTS", "DEFAULTS", "DEMO_KINDS", "DEMO_OPACITY", "DEMO_POINTS_LOG_RANGE",
+__all__ = ["COMMAND_DEFAULTS", "DEFAULTS", "DEMO_KINDS", "DEMO_OPACITY", "DEMO_POINTS_LOG_RANGE", "HISTOGRAM_BINS",
+           "IMAGE_BYTES_PER_PIXEL", "TICKS", "render_estimate", "tick_labels",
            "DEMO_POINTS_OPACITY", "DEMO_ZOOM", "EXIT_ERROR", "FIELD_COLUMNS", "KERNEL_CHOICES", "MOVIE_SKIPS",
            "ORBIT_DEGREES_PER_FRAME", "PARSERS", "PATH_FRAMES", "PATH_KEYS", "RANK_COLUMNS", "READER_OPTIONS",
            "SAMPLER_CHOICES", "SCALES", "SIGNED_OPTIONS", "build_parser", "crop", "describe", "draw_legend",

@@ -143,11 +143,14 @@ def _log_fields(data, color_spec, opacity_spec):
 
 
 def _default_field(data, field):
-    """`field`, or the name render() would pick (the first point field, else the first cell
-    field; None when there is none, which render() reports), without computing values."""
+    """`field`, or the name render() would pick (:func:`hybridvr.mesh.default_field`: the
+    first point field, else cell field, that is not an identifier or bookkeeping column;
+    None when there is none, which render() reports), without computing values."""
+    from ..mesh import default_field
+
     if field is not None:
         return field
-    return next(iter(data.point_data), None) or next(iter(getattr(data, "cell_data", {})), None)
+    return default_field(data.point_data, getattr(data, "cell_data", {}))
 
 
 def _demo_data(kind, tets):

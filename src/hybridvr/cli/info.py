@@ -7,64 +7,15 @@ import sys
 from .data import load_file
 
 
-def _bytes(n):
-    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
-        if n >= size:
-            return f"{n / size:.3g} {unit}"
-    return f"{int(n)} B"
-
-
-def _arrays(data):
-    """The numpy arrays a data set holds (coordinates, topology, fields)."""
-    import numpy as np
-
-    from ..curvilinear import CurvilinearGrid
-    from ..mesh import UnstructuredMesh
-    from ..points import PointCloud
-
-    if isinstance(data, UnstructuredMesh):
-        arrays = [data.points, data.connectivity, data.offsets, data.cell_types]
-    elif isinstance(data, CurvilinearGrid):
-        arrays = [data.points]
-    elif isinstance(data, PointCloud):
-        arrays = [data.positions] + ([data.radius] if isinstance(data.radius, np.ndarray) else [])
-    else:
-        arrays = list(data.axes)
-    return arrays + list(data.point_data.values()) + list(getattr(data, "cell_data", {}).values())
-
-
 def memory_estimate(data, width, height, samples, sampler="auto"):
-    """An upper bound of the bytes a serial render of `data` needs, as a dict of parts.
+    """What a render of `data` at `width` x `height` x `samples` adds to the memory of
+    the process holding the data (:func:`hybridvr.cli.memory.render_estimate`), and the
+    peak it comes to from this process's use now (``now``, ``peak``)."""
+    from .memory import process_bytes, render_estimate
 
-    ``store``: the sample store of stage 1 if every brick of the frame is allocated
-    (width x height x samples, each rounded up to the 16-sample bricks, x channels x 4
-    bytes: one channel per field, plus the weight total for the kernel sampler);
-    ``data``: the data set's arrays; ``copies``: what the renderer derives from them
-    (the field's values as float64, and the hexahedra of a rasterized grid).
-    """
-    import numpy as np
-
-    from ..curvilinear import CurvilinearGrid
-    from ..rectilinear import RectilinearGrid
-    from ..render import AUTO_SAMPLER
-
-    sampler = AUTO_SAMPLER[type(data)] if sampler == "auto" else sampler
-    channels = 1 + (sampler == "kernel")
-
-    def up(n):
-        return -(-n // 16) * 16
-
-    store = up(width) * up(height) * up(samples) * channels * 4
-    data_bytes = sum(int(a.nbytes) for a in _arrays(data))
-    hexahedra = isinstance(data, CurvilinearGrid) or (isinstance(data, RectilinearGrid) and sampler != "direct")
-    values = data.num_cells if not data.point_data and getattr(data, "cell_data", None) else data.num_points
-    copies = 8 * values
-    if hexahedra:
-        # as hexahedra: points, connectivity, offsets, types, and the fields flattened
-        fields = sum(int(np.asarray(v).nbytes) for v in (*data.point_data.values(), *data.cell_data.values()))
-        copies += data.num_points * 24 + data.num_cells * (8 * 8 + 8 + 1) + fields
-    return {"sampler": sampler, "channels": channels, "store": store, "data": data_bytes, "copies": copies,
-            "hexahedra": hexahedra, "total": store + data_bytes + copies}
+    estimate = render_estimate(data, width, height, samples, sampler=sampler)
+    now, peak = process_bytes()
+    return {**estimate, "now": now, "peak": max(peak, now + estimate["total"])}
 
 
 def describe(data, width=1024, height=1024, samples=1000, sampler="auto"):
@@ -72,7 +23,7 @@ def describe(data, width=1024, height=1024, samples=1000, sampler="auto"):
     import numpy as np
 
     from ..curvilinear import CurvilinearGrid
-    from ..mesh import CELL_BLOCKS, UnstructuredMesh
+    from ..mesh import CELL_BLOCKS, UnstructuredMesh, field_summary, histogram_bars
     from ..points import PointCloud
     from ..rectilinear import RectilinearGrid
 
@@ -104,38 +55,39 @@ def describe(data, width=1024, height=1024, samples=1000, sampler="auto"):
         for name, values in store.items():
             array = np.asarray(values)
             components = 1 if array.ndim == item_ndim else int(array.shape[-1])
-            scalar = data.field(name).values
-            finite = scalar[np.isfinite(scalar)]
-            fields.append({"name": name, "centering": centering, "components": components,
-                           "dtype": str(array.dtype), "min": float(finite.min()) if finite.size else None,
-                           "max": float(finite.max()) if finite.size else None,
-                           "nonfinite": int(scalar.size - finite.size)})
+            summary = field_summary(data.field(name).values, bins=HISTOGRAM_BINS)
+            fields.append({"name": name, "centering": centering, "components": components, "dtype": str(array.dtype),
+                           **{k: summary[k] for k in ("min", "p1", "p50", "p99", "max", "nonfinite")},
+                           "histogram": histogram_bars(summary["counts"])})
     memory = memory_estimate(data, width, height, samples, sampler)
     return {"rows": rows, "fields": fields, "notes": list(getattr(data, "read_notes", [])), "memory": memory,
             "size": (width, height, samples)}
 
 
 def _memory_lines(report):
-    m, (w, h, s) = report["memory"], report["size"]
-    return [
-        f"sample store, all bricks: {w} x {h} x {s} x {m['channels']} "
-        f"channel{'s' * (m['channels'] > 1)} x 4 B = {_bytes(m['store'])}",
-        f"data arrays: {_bytes(m['data'])}",
-        f"renderer's copies (float64 field values{'; the grid as hexahedra' if m['hexahedra'] else ''}): "
-        f"{_bytes(m['copies'])}",
-        f"total: {_bytes(m['total'])}, an upper bound (--max-memory defers work to stage 3 instead)",
-    ]
+    from .memory import estimate_lines
+
+    m = report["memory"]
+    return estimate_lines(m, m["now"], m["peak"])
+
+
+def _number(value):
+    return "-" if value is None else f"{value:.4g}"
 
 
 def _field_cells(f):
-    low = "-" if f["min"] is None else f"{f['min']:.6g}"
-    high = "-" if f["max"] is None else f"{f['max']:.6g}"
     components = str(f["components"]) + (" |v|" if f["components"] > 1 else "")
-    return [f["name"], f["centering"], components, f["dtype"], low, high, str(f["nonfinite"])]
+    return [f["name"], f["centering"], components, f["dtype"], *(_number(f[k]) for k in ("min", "p1", "p50", "p99",
+                                                                                          "max")),
+            str(f["nonfinite"]), f["histogram"]]
 
 
-#: Columns of the fields table: a vector's components read "3 |v|", its range is its magnitude's.
-FIELD_COLUMNS = ("name", "centering", "components", "dtype", "min", "max", "non-finite")
+#: Columns of the fields table: a vector's components read "3 |v|", its values are its magnitude's;
+#: the histogram has HISTOGRAM_BINS equal bins from min to max, bar heights on a log scale.
+FIELD_COLUMNS = ("name", "centering", "components", "dtype", "min", "p1", "p50", "p99", "max", "non-finite",
+                 "histogram")
+HISTOGRAM_BINS = 16
+_NUMERIC = ("min", "p1", "p50", "p99", "max", "non-finite")
 
 
 def print_info(path, fmt, report, file=None, rich=None):
@@ -143,8 +95,8 @@ def print_info(path, fmt, report, file=None, rich=None):
     file = file or sys.stdout
     rich = file.isatty() if rich is None else rich
     m = report["memory"]
-    title = (f"memory estimate at {report['size'][0]}x{report['size'][1]}x{report['size'][2]}, sampler "
-             f"{m['sampler']} (stage 1's store if every 16 x 16 x 16 brick is written)")
+    title = (f"memory of a render at {report['size'][0]}x{report['size'][1]}x{report['size'][2]}, sampler "
+             f"{m['sampler']} (an estimate; hybridvr render refuses to start when it exceeds the memory available)")
     if rich:
         from rich.console import Console
         from rich.table import Table
@@ -157,14 +109,20 @@ def print_info(path, fmt, report, file=None, rich=None):
             summary.add_row(key, value)
         console.print(summary)
         if report["fields"]:
-            table = Table(title="fields", caption="ranges: finite values (of the magnitude, |v|, for vectors)")
+            # Two tables, so that each fits a terminal of 80 columns: what the fields are, and their values.
             short = {"centering": "at", "components": "comp", "non-finite": "NaN/inf"}
-            for column in FIELD_COLUMNS:
-                table.add_column(short.get(column, column), no_wrap=True,
-                                 justify="right" if column in ("min", "max", "non-finite") else "left")
-            for f in report["fields"]:
-                table.add_row(*_field_cells(f))
-            console.print(table)
+            groups = (("fields", None, ("name", "centering", "components", "dtype", "non-finite")),
+                      ("values", "finite values (of the magnitude, |v|, for vectors); the histogram spans min to max, "
+                                 "its bars on a log scale", ("name", "min", "p1", "p50", "p99", "max", "histogram")))
+            for name, caption, columns in groups:
+                table = Table(title=name, caption=caption, box=None, header_style="bold")
+                for column in columns:
+                    table.add_column(short.get(column, column), no_wrap=True,
+                                     justify="right" if column in _NUMERIC else "left")
+                for f in report["fields"]:
+                    cells = dict(zip(FIELD_COLUMNS, _field_cells(f)))
+                    table.add_row(*(cells[c] for c in columns))
+                console.print(table)
         else:
             console.print("fields: none")
         if report["notes"]:

@@ -1,6 +1,12 @@
-"""The colour bar of ``--legend``, drawn into the PNG."""
+"""The colour bar of ``--legend``: a title, the colours from low (bottom) to high (top) and
+:data:`TICKS` labelled ticks; outside the data (the image grows to the right, as
+ParaView's scalar bar beside a view) or ``--legend inside`` (over the image's right edge).
+"""
 
 from __future__ import annotations
+
+#: Labelled ticks of the bar, evenly spaced from the low end to the high end.
+TICKS = 5
 
 
 def _font(size):
@@ -12,68 +18,99 @@ def _font(size):
         return ImageFont.load_default()
 
 
-def draw_legend(image, colors, low, high, title):
-    """Draw a colour bar into a copy of `image` ((H, W, 3) or (H, W, 4) uint8) at its right edge.
+def tick_labels(domain, log=False, count=TICKS):
+    """[(fraction of the bar from its low end, label)] of `count` ticks over `domain` (the
+    colour range as rendered: log10 values with `log`, labelled with the data values).
 
-    The bar is about 4% of the width, `colors` ((n, 3) floats in [0, 1], low to high)
-    running from the bottom to the top, the labels `low` and `high` at its ends on its
-    left and `title` above it, in white with a black outline.
+    Examples
+    --------
+    >>> [label for _, label in tick_labels((0.0, 2.0))]
+    ['0', '0.5', '1', '1.5', '2']
+    >>> [label for _, label in tick_labels((-2.0, 2.0), log=True)]
+    ['0.01', '0.1', '1', '10', '100']
+    """
+    lo, hi = (float(v) for v in domain)
+    return [(i / (count - 1), _legend_label(lo + (hi - lo) * i / (count - 1), log)) for i in range(count)]
+
+
+def draw_legend(image, colors, ticks, title, *, inside=False, background=(0, 0, 0)):
+    """A copy of `image` ((H, W, 3) or (H, W, 4) uint8) with a colour bar.
+
+    `colors` ((n, 3) floats in [0, 1], low to high) run from the bottom of the bar to its
+    top; `ticks` ([(fraction, label)], as :func:`tick_labels` gives) are marked on its
+    right side and labelled right of it; `title` is above it. Text is white outlined in
+    black. Outside (the default) the image grows to the right by the legend's band,
+    filled with `background` (RGB floats in [0, 1]; transparent in an RGBA image), and
+    the image itself is unchanged; `inside` draws the band over the image's right edge.
 
     Returns
     -------
     (image, x0)
-        The new image, and the first column of the band drawn in (nothing left of it changed).
+        The new image, and the first column of the legend (nothing left of it changed).
 
     Examples
     --------
     >>> import numpy as np
-    >>> out, x0 = draw_legend(np.zeros((200, 300, 3), np.uint8), np.eye(3), "0", "1", "f")
-    >>> bool(out[:, :x0].any()), bool(out[:, x0:].any()), x0 > 200
-    (False, True, True)
+    >>> ticks = tick_labels((0.0, 1.0))
+    >>> out, x0 = draw_legend(np.zeros((200, 300, 3), np.uint8), np.eye(3), ticks, "T")
+    >>> out.shape[1] > 300, x0 == 300
+    (True, True)
+    >>> out, x0 = draw_legend(np.zeros((200, 300, 3), np.uint8), np.eye(3), ticks, "T", inside=True)
+    >>> out.shape, bool(out[:, :x0].any()), bool(out[:, x0:].any())
+    ((200, 300, 3), False, True)
     """
     import numpy as np
     from PIL import Image, ImageDraw
 
-    height, width = image.shape[:2]
-    channels = image.shape[2]
-    margin = max(2, round(0.02 * width))
-    bar = max(3, round(0.04 * width))
-    font = _font(max(8, round(0.03 * height)))
+    height, width, channels = image.shape[0], image.shape[1], image.shape[2]
+    font = _font(max(10, round(0.03 * height)))
     measure = ImageDraw.Draw(Image.new("L", (1, 1)))
 
     def box(text):
         return measure.textbbox((0, 0), text, font=font, stroke_width=1)
 
-    x1 = width - margin
-    x0 = max(0, x1 - bar)
-    t = box(title)
-    lo_box, hi_box = box(low), box(high)
+    margin = max(3, round(0.02 * height))
+    bar = max(4, round(0.03 * height))
+    tick = max(2, bar // 3)
     gap = max(2, margin // 2)
-    y0 = margin + (t[3] - t[1]) + gap + (hi_box[3] - hi_box[1]) // 2 + 1
-    y1 = height - margin - (lo_box[3] - lo_box[1]) // 2 - 1
-    if y1 - y0 < 4:  # too small an image for a title: the bar alone
-        y0, y1, title = margin, height - margin, ""
-    out = np.array(image, copy=True)
+    label_boxes = [box(text) for _, text in ticks]
+    label_width = max((b[2] - b[0] for b in label_boxes), default=0)
+    label_height = max((b[3] - b[1] for b in label_boxes), default=0)
+    t = box(title) if title else (0, 0, 0, 0)
+    band = max(2 * margin + bar + tick + gap + label_width, 2 * margin + t[2] - t[0])
+    if inside:
+        band = min(band, width)
+        out = np.array(image, copy=True)
+        x0 = width - band
+    else:
+        fill = np.round(np.clip(np.asarray(background, dtype=np.float64), 0, 1) * 255).astype(np.uint8)
+        strip = np.zeros((height, band, channels), np.uint8)
+        strip[..., :3] = fill  # alpha (RGBA) stays 0: the band is transparent like the background
+        out = np.concatenate([np.asarray(image), strip], axis=1)
+        x0 = width
+    bx0 = x0 + margin
+    bx1 = bx0 + bar
+    y0 = margin + (t[3] - t[1] + gap if title else 0) + label_height // 2 + 1
+    y1 = height - margin - label_height // 2 - 1
+    if y1 - y0 < 4:  # too small an image for text: the bar alone
+        y0, y1, title, ticks = margin, height - margin, "", []
     ramp = np.asarray(colors, dtype=np.float64)
     rows = ramp[np.round(np.linspace(len(ramp) - 1, 0, max(y1 - y0, 1))).astype(int)]
-    out[y0:y1, x0:x1, :3] = np.round(np.clip(rows, 0, 1) * 255).astype(np.uint8)[:, None, :]
+    out[y0:y1, bx0:bx1, :3] = np.round(np.clip(rows, 0, 1) * 255).astype(np.uint8)[:, None, :]
     if channels == 4:
-        out[y0:y1, x0:x1, 3] = 255
+        out[y0:y1, bx0:bx1, 3] = 255
     pil = Image.fromarray(out)
     draw = ImageDraw.Draw(pil)
     white, black = ((255, 255, 255, 255), (0, 0, 0, 255)) if channels == 4 else ((255, 255, 255), (0, 0, 0))
-    left = max(0, x0 - 1)
-    draw.rectangle([left, max(0, y0 - 1), min(width - 1, x1), min(height - 1, y1)], outline=(128,) * channels)
-    texts = [(high, hi_box, x0 - gap, y0), (low, lo_box, x0 - gap, y1)]
-    for text, (l, tt, r, b), right, centre in texts:
-        x, y = right - r, centre - (tt + b) // 2
-        draw.text((x, y), text, font=font, fill=white, stroke_width=1, stroke_fill=black)
-        left = min(left, x + l)
+    draw.rectangle([bx0 - 1, y0 - 1, bx1, y1], outline=(128,) * channels)
+    for (fraction, text), (left, top, _, bottom) in zip(ticks, label_boxes):
+        y = round(y1 - 1 - fraction * (y1 - 1 - y0))
+        draw.line([(bx1, y), (bx1 + tick - 1, y)], fill=white)
+        draw.text((bx1 + tick + gap - left, y - (top + bottom) // 2), text, font=font, fill=white, stroke_width=1,
+                  stroke_fill=black)
     if title:
-        x, y = x1 - t[2], margin - t[1]
-        draw.text((x, y), title, font=font, fill=white, stroke_width=1, stroke_fill=black)
-        left = min(left, x + t[0])
-    return np.asarray(pil), max(0, int(left))
+        draw.text((bx0 - t[0], margin - t[1]), title, font=font, fill=white, stroke_width=1, stroke_fill=black)
+    return np.asarray(pil), int(x0)
 
 
 def _legend_label(value, log):

@@ -90,7 +90,7 @@ def _frame_progress(total):
     """A rich progress bar over the frames on a terminal; else one line per frame on stderr."""
     if not sys.stderr.isatty():
         def line(index, total, path, result):
-            state = "already there" if result is None else f"{sum(result.stats['seconds'].values()):.2f} s"
+            state = "already there" if result is None else f"{result.stats['seconds']['total']:.2f} s"
             print(f"frame {index + 1}/{total}: {path} ({state})", file=sys.stderr, flush=True)
         yield line
         return

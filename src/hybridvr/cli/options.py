@@ -19,7 +19,8 @@ SCALES = ("linear", "log")
 DEFAULTS = {
     "size": (1024, 1024), "samples": 1000, "camera": "outside", "azimuth": 0.0, "elevation": 0.0, "zoom": 1.0,
     "small_elements": "drop", "large_element_samples": 100, "background": (0.0, 0.0, 0.0), "transparent": False,
-    "no_clobber": False, "force": False, "stats": False, "sampler": "auto", "kernel": "paper", "legend": False, "scale": "linear",
+    "no_clobber": False, "force": False, "stats": False, "sampler": "auto", "kernel": "paper", "legend": False,
+    "scale": "linear", "view": "iso", "quiet": False,
 }
 COMMAND_DEFAULTS = {
     "demo": {"kind": "tets", "background": (0.05, 0.05, 0.08), "output": "demo.png"},
@@ -131,6 +132,8 @@ def _size(value):
     numbers = [_integer(v) for v in parts]
     if len(numbers) != 2 or None in numbers:
         raise _Bad("expected WIDTHxHEIGHT, e.g. 1024x768")
+    if min(numbers) < 1:
+        raise _Bad("expected WIDTHxHEIGHT of positive integers, e.g. 1024x768")
     return tuple(numbers)
 
 
@@ -185,6 +188,31 @@ def _opacity(value):
     return points
 
 
+def _legend(value):
+    """False, or where the legend goes: "outside" (the canvas grows, the default of a bare
+    --legend or legend = true) or "inside" (drawn over the image's right edge)."""
+    if value is True:
+        return "outside"
+    if value is False or value in ("inside", "outside"):
+        return value
+    raise _Bad("expected inside or outside (or, in a scene file, true or false)")
+
+
+def _view(value):
+    from ..camera import VIEW_DIRECTIONS
+
+    if not isinstance(value, str) or value.lower() not in VIEW_DIRECTIONS:
+        raise _Bad(f"expected one of {', '.join(VIEW_DIRECTIONS)}")
+    return value.lower()
+
+
+def _view_up(value):
+    up = _numbers(3, "X,Y,Z: three numbers, e.g. 0,0,1")(value)
+    if not any(up):
+        raise _Bad("expected a non-zero vector")
+    return up
+
+
 def _camera_value(value):
     if isinstance(value, dict):
         return value
@@ -218,7 +246,8 @@ PARSERS = {
     "azimuth": _number(float), "elevation": _number(float), "zoom": _number(float),
     "colormap": _string, "opacity": _opacity, "range": _range, "scale": _choice(*SCALES),
     "unit_distance": _number(float, "a finite number > 0", lambda v: v > 0),
-    "background": _background, "crop": _crop, "legend": _boolean, "transparent": _boolean,
+    "background": _background, "crop": _crop, "legend": _legend, "legend_title": _string, "transparent": _boolean,
+    "view": _view, "view_up": _view_up, "quiet": _boolean, "stats_json": _string,
     "no_clobber": _boolean, "force": _boolean, "stats": _boolean, "max_memory": _max_memory,
     "sampler": _choice(*SAMPLER_CHOICES), "kernel": _choice(*KERNEL_CHOICES),
     "small_elements": _choice("nearest", "drop"), "large_element_samples": _number(int),

@@ -30,7 +30,8 @@ def _add_reader_options(p):
 
 def _add_view_options(p):
     p.add_argument("-o", "--output", default=None,
-                   help="output PNG (RGB, or RGBA with --transparent) or .npy for the float RGBA array")
+                   help="output image, its format from the extension: .png, .jpg/.jpeg, .tif/.tiff (RGB, or RGBA "
+                        "with --transparent but for JPEG) or .npy for the float RGBA array")
     p.add_argument("--size", default=None, metavar="WxH", help="image size (default 1024x1024)")
     p.add_argument("--samples", default=None, help="samples per ray (default 1000)")
     p.add_argument("--camera", default=None, metavar="outside|inside|FILE.json",
@@ -38,6 +39,10 @@ def _add_view_options(p):
                         "or a camera .json file (as --save-camera writes)")
     p.add_argument("--save-camera", default=None, metavar="FILE.json",
                    help="write the camera used (after --azimuth/--elevation/--zoom) as JSON")
+    p.add_argument("--view", default=None, metavar="+x|-x|+y|-y|+z|-z|iso",
+                   help="with --camera outside: look along this axis (ParaView's view direction buttons; view up "
+                        "+z, or +y looking along z) or the diagonal (iso, the default)")
+    p.add_argument("--view-up", default=None, metavar="X,Y,Z", help="the camera's up direction for --view")
     p.add_argument("--azimuth", default=None, help="rotate the camera about view up (degrees)")
     p.add_argument("--elevation", default=None, help="rotate the camera up (degrees)")
     p.add_argument("--zoom", default=None, help="zoom factor (> 1 magnifies)")
@@ -56,7 +61,11 @@ def _add_view_options(p):
                    help="opacity unit distance in world units (default: 1/100 of the data's diagonal)")
     p.add_argument("--crop", default=None, metavar="XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
                    help="render only the data inside this box: cells whose centre is inside, points inside")
-    _flag(p, "--legend", "draw a colour bar with the field's name and range at the right edge of the PNG")
+    p.add_argument("--legend", nargs="?", const="outside", default=None, metavar="outside|inside",
+                   help="draw a colour bar with the field's name and 5 ticks: outside the data (the image grows "
+                        "to the right, the default) or inside (over the image's right edge)")
+    p.add_argument("--no-legend", dest="legend", action="store_const", const=False, help="no colour bar")
+    p.add_argument("--legend-title", default=None, metavar="TEXT", help="the legend's title (default: the field name)")
     p.add_argument("--small-elements", choices=("nearest", "drop"), default=None,
                    help="sub-sample elements: write their nearest sample, or drop them (default)")
     p.add_argument("--large-element-samples", default=None,
@@ -70,7 +79,10 @@ def _add_view_options(p):
     _flag(p, "--force", "allow more than 100000 samples per ray")
     p.add_argument("--max-memory", default=None, metavar="BYTES",
                    help="memory budget per rank, e.g. 4GB (default: 80%% of the available memory / ranks per node)")
-    _flag(p, "--stats", "print the work counters as JSON")
+    _flag(p, "--stats", "print the work counters as JSON on stdout (and the per-rank table on stderr)")
+    p.add_argument("--stats-json", default=None, metavar="FILE.json", help="write the work counters as JSON to FILE")
+    p.add_argument("--quiet", "-q", action="store_const", const=True, default=None,
+                   help="no progress bar or progress lines, no notes (warnings and errors still show)")
 
 
 def _add_sampler_options(p):
@@ -147,7 +159,8 @@ def build_parser():
 
 #: The view options of ``render`` that ``movie`` leaves out: its frames go to --output-dir (and
 #: --mp4), each frame's camera comes from --orbit or --path, and resuming replaces --no-clobber.
-MOVIE_SKIPS = ("-o", "--output", "--save-camera", "--legend", "--no-clobber", "--stats")
+MOVIE_SKIPS = ("-o", "--output", "--save-camera", "--legend", "--no-legend", "--legend-title", "--no-clobber",
+               "--stats", "--stats-json", "--quiet")
 
 
 class _Without:
@@ -205,7 +218,7 @@ def _add_movie_parser(sub):
 
 #: Options whose values may start with a minus sign ("--range -1,0" would look like an option).
 SIGNED_OPTIONS = ("--range", "--crop", "--opacity", "--origin", "--azimuth", "--elevation", "--background", "--orbit",
-                  "--frame", "--spacing")
+                  "--frame", "--spacing", "--size", "--view-up", "--view")
 
 
 def _join_signed_values(argv):
@@ -215,8 +228,9 @@ def _join_signed_values(argv):
     while i < len(argv):
         token = argv[i]
         following = argv[i + 1] if i + 1 < len(argv) else ""
-        if token in SIGNED_OPTIONS and following[:1] == "-" and following[1:2] in tuple("0123456789.") \
-                and len(following) > 1:
+        signed = following[:1] == "-" and len(following) > 1 and (following[1:2] in tuple("0123456789.")
+                                                                  or (token == "--view" and following[1:] in "xyzXYZ"))
+        if token in SIGNED_OPTIONS and signed:
             out.append(f"{token}={following}")
             i += 2
             continue

@@ -11,7 +11,7 @@ from .options import COMMAND_DEFAULTS, DEFAULTS, _option, _parse
 from .transfer_function import _preset_source
 
 #: Scene-file keys whose relative paths are relative to the scene file's folder.
-PATH_KEYS = ("file", "camera", "colormap", "output", "save_camera")
+PATH_KEYS = ("file", "camera", "colormap", "output", "save_camera", "stats_json")
 
 
 def _read_scene(path, keys):
