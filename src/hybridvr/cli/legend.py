@@ -77,6 +77,7 @@ def draw_legend(image, colors, ticks, title, *, inside=False, background=(0, 0, 
     label_width = max((b[2] - b[0] for b in label_boxes), default=0)
     label_height = max((b[3] - b[1] for b in label_boxes), default=0)
     t = box(title) if title else (0, 0, 0, 0)
+    line = box("Hg")  # the title's line height, whatever its letters: the bar stays put
     band = max(2 * margin + bar + tick + gap + label_width, 2 * margin + t[2] - t[0])
     if inside:
         band = min(band, width)
@@ -90,7 +91,7 @@ def draw_legend(image, colors, ticks, title, *, inside=False, background=(0, 0, 
         x0 = width
     bx0 = x0 + margin
     bx1 = bx0 + bar
-    y0 = margin + (t[3] - t[1] + gap if title else 0) + label_height // 2 + 1
+    y0 = margin + (line[3] - line[1] + gap if title else 0) + label_height // 2 + 1
     y1 = height - margin - label_height // 2 - 1
     if y1 - y0 < 4:  # too small an image for text: the bar alone
         y0, y1, title, ticks = margin, height - margin, "", []
@@ -109,7 +110,7 @@ def draw_legend(image, colors, ticks, title, *, inside=False, background=(0, 0, 
         draw.text((bx1 + tick + gap - left, y - (top + bottom) // 2), text, font=font, fill=white, stroke_width=1,
                   stroke_fill=black)
     if title:
-        draw.text((bx0 - t[0], margin - t[1]), title, font=font, fill=white, stroke_width=1, stroke_fill=black)
+        draw.text((bx0 - t[0], margin - line[1]), title, font=font, fill=white, stroke_width=1, stroke_fill=black)
     return np.asarray(pil), int(x0)
 
 

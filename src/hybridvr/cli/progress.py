@@ -97,7 +97,8 @@ def stage_progress(title, *, enabled=True, file=None, terminal=None):
 
     columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), TaskProgressColumn(),
                TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=Console(file=file), transient=False) as progress:
+    # Transient: the display goes when the command ends, leaving its result (or error) line alone.
+    with Progress(*columns, console=Console(file=file), transient=True) as progress:
         bar = _Bar(progress, title)
         yield bar
         bar.done()
