@@ -69,4 +69,9 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("hybridvr: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout piped into a command that stopped reading (| head): not an error of ours
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error when Python flushes
+        return 1
     return 0

@@ -16,14 +16,14 @@ import time
 
 #: What each stage does, as its progress line says it (the render stages as ``stats["seconds"]`` names them).
 STAGE_TITLES = {
-    "read": "reading the data", "scene": "field ranges, camera and element ids",
+    "read": "reading the data", "demo": "making the demo data set", "scene": "field ranges, camera and element ids",
     "stage1": "stage 1: sampling the small elements", "partition": "partitioning the image",
     "exchange": "stage 2: exchanging samples", "stage3": "stage 3: sampling the large elements and compositing",
     "composite": "compositing", "collect": "collecting the image", "write": "writing the image",
 }
 #: A stage's usual share of a command's time (percent), by which the frame's bar advances
 #: when the stage ends: sampling (stage 1) and stage 3 with compositing dominate.
-STAGE_SHARES = {"read": 8, "scene": 4, "stage1": 38, "partition": 2, "exchange": 4, "stage3": 36, "composite": 4,
+STAGE_SHARES = {"read": 8, "demo": 8, "scene": 4, "stage1": 38, "partition": 2, "exchange": 4, "stage3": 36, "composite": 4,
                 "collect": 2, "write": 2}
 
 

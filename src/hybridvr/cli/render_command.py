@@ -76,7 +76,7 @@ def _run_render(s):
     per_rank = comm is not None and s.command == "render" and s.crop is None
     width, height = s.size
     with stage_progress(f"{s.command} {width}x{height}x{s.samples}", enabled=is_root and not s.quiet) as progress:
-        progress("read")
+        progress("read" if getattr(s, "file", None) is not None else "demo")
         data, demo_kind = (load_file(s, comm), None) if per_rank else _data(s)
         if s.crop is not None:
             data = crop(data, s.crop)
@@ -124,12 +124,14 @@ def _run_render(s):
             return
         progress("write")
         overwrite = not s.no_clobber
+        written = (width, height)
         if s.legend:
             image = result.rgba8() if s.transparent else result.image()
             title = f"{title} (log scale)" if log and not s.legend_title else title
             image, _ = draw_legend(image, colors, tick_labels(domain, log), title, inside=s.legend == "inside",
                                    background=s.background)
             write_atomically(s.output, encode_image(image, fmt), overwrite=overwrite)
+            written = (image.shape[1], image.shape[0])
         else:
             result.save(s.output, transparent=s.transparent, overwrite=overwrite)
         if s.save_camera is not None:
@@ -137,10 +139,10 @@ def _run_render(s):
             write_atomically(s.save_camera, text.encode(), overwrite=overwrite)
         if s.stats_json is not None:
             write_atomically(s.stats_json, (json.dumps(result.stats, indent=2) + "\n").encode(), overwrite=overwrite)
-    _report(s, result)
+    _report(s, result, written)
 
 
-def _report(s, result):
+def _report(s, result, written):
     """The per-rank table on stderr (simulate, or --stats with several ranks), the stats
     JSON alone on stdout (--stats), and what was written."""
     stats = result.stats
@@ -148,5 +150,5 @@ def _report(s, result):
         print_rank_table(stats, file=sys.stderr)
     if s.stats:
         print(json.dumps(stats, indent=2), flush=True)
-    width, height = s.size
+    width, height = written
     note(s, f"wrote {s.output} ({width}x{height}, {stats['seconds']['total']:.2f} s)")
