@@ -6,10 +6,13 @@ import subprocess
 import sys
 
 
+#: How the progress lines and the notes of a command begin.
+NOTES = ("hybridvr: [", "hybridvr: rendering field ", "hybridvr: wrote ")
+
+
 def messages(err):
     """The lines of `err` that are not progress lines or notes: errors, warnings, anything else."""
-    return [line for line in err.strip().splitlines()
-            if line.startswith(("hybridvr: error:", "hybridvr: warning:")) or not line.startswith("hybridvr: ")]
+    return [line for line in err.strip().splitlines() if not line.startswith(NOTES)]
 
 
 def hybridvr(*argv, cwd=None, env=None, timeout=300, launcher=()):

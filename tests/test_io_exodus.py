@@ -6,6 +6,7 @@ table leaving some out), several time steps; each rank reads only its piece; the
 renders them, under mpiexec -n 3 byte for byte as in one process."""
 
 import contextlib
+import json
 import os
 import shutil
 import subprocess
@@ -258,7 +259,7 @@ def test_frame_out_of_range_is_a_read_error_with_the_count(row_file, frame):
 def test_field_selection(row_file):
     mesh = hybridvr.load(row_file, field=["T", "stress"])
     assert list(mesh.point_data) == ["T"] and list(mesh.cell_data) == ["stress"]
-    with pytest.raises(FieldError, match=r"row\.exo: field 'rhoo' not found; the file has 'T', 'P', 'rho', 'stress'"):
+    with pytest.raises(FieldError, match=r"row\.exo: field 'rhoo' not found \(did you mean 'rho'\?\); the file has 'T', 'P', 'rho', 'stress'"):
         hybridvr.load(row_file, field="rhoo")
 
 
@@ -599,6 +600,6 @@ def test_cli_render_under_mpiexec_equals_the_serial_image(row_file, tmp_path):
                              *common, "-o", str(parallel), "--stats"], capture_output=True, text=True, timeout=120,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert result.returncode == 0, result.stderr
-    assert "3 ranks" in result.stdout
+    assert "3 ranks" in result.stderr and len(json.loads(result.stdout)["ranks"]) == 3  # the table; the JSON alone
     image = np.load(serial)
     assert image[..., 3].max() > 0 and np.load(parallel).tobytes() == image.tobytes()

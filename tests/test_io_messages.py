@@ -8,6 +8,8 @@ import shutil
 import numpy as np
 import pytest
 
+from _cli import messages
+
 import hybridvr
 from hybridvr.cli import main
 from hybridvr.demo import demo_grid, demo_tets
@@ -108,7 +110,7 @@ def test_describe_names_each_kind_of_content():
 def test_cli_names_the_content_and_the_format_option(files, tmp_path, capsys):
     path = _renamed(files, "grid.vti", "grid.vtu", tmp_path)
     assert main(["render", str(path), "--size", "24x20", "-o", str(tmp_path / "x.png")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
+    err = messages(capsys.readouterr().err)  # not the progress lines
     assert len(err) == 1 and 'a VTK XML ImageData file (<VTKFile type="ImageData">)' in err[0], err
     assert "read it with --format vti" in err[0]
     assert main(["render", str(path), "--format", "vti", "--size", "24x20", "-o", str(tmp_path / "x.png")]) == 0

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from _cli import messages
+
 import hybridvr
 from hybridvr.cli import main
 from hybridvr.demo import demo_curvilinear, demo_grid, demo_points, demo_tets
@@ -229,6 +231,6 @@ def test_a_read_failing_on_one_rank_ends_the_job_with_one_line(tmp_path):
     code, out, err = _run([MPIEXEC, "-n", "2", HYBRIDVR, "render",
                            tmp_path / "other.npz", "-o", tmp_path / "x.png"], timeout=120)
     assert code != 0
-    lines = [line for line in err.splitlines() if line.startswith("hybridvr:")]
+    lines = [line for line in messages(err) if line.startswith("hybridvr:")]  # not the progress lines
     assert len(lines) == 1 and lines[0].startswith("hybridvr: rank 0 of 2: ReadError: "), err
     assert "other.npz" in lines[0] and "Traceback" not in err

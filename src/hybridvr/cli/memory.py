@@ -152,17 +152,20 @@ def check_memory(s, data, comm):
                                                            else "")
     if budget is not None and (limit is None or budget < limit):
         limit, what = budget, "--max-memory allows"
-    if limit is None:
-        return
     try:
         estimate = render_estimate(data, width, height, s.samples, sampler=s.sampler,
                                    large_element_samples=s.large_element_samples, max_memory=budget, ranks=local)
     except errors.HybridVRError:
         return  # a bad size or sample count: render() says what is wrong with it
-    if estimate["total"] > limit:
+    total = estimate["total"]
+    if comm is not None and s.command != "simulate":  # every rank refuses, or none (a lone refusal would hang)
+        total = comm.allreduce([total], "max")
+        limit = comm.allreduce([limit if limit is not None else -1], "min")
+        limit = None if limit < 0 else limit
+    if limit is not None and total > limit:
         biggest = max(("image", "elements", "copies", "store"), key=estimate.get)
-        hint = {"image": "a smaller --size", "store": "fewer --samples", "elements": "--crop or fewer ranks' data",
+        hint = {"image": "a smaller --size", "store": "fewer --samples", "elements": "--crop, or more ranks under mpiexec",
                 "copies": "--crop"}[biggest]
         raise errors.InvalidParameterError(
-            f"--size {width}x{height} --samples {s.samples}: the render needs about {_bytes(estimate['total'])} "
+            f"--size {width}x{height} --samples {s.samples}: the render needs about {_bytes(total)} "
             f"({_bytes(estimate['image'])} for the picture), more than the {_bytes(limit)} {what}; try {hint}")

@@ -31,8 +31,7 @@ def _warnings_as_lines():
     def show(message, category, filename, lineno, file=None, line=None):
         print(f"hybridvr: warning: {message}", file=sys.stderr, flush=True)
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("default")
+    with warnings.catch_warnings():  # the filters stay (which warnings show); only their display changes
         warnings.showwarning = show
         yield
 
