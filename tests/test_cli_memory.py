@@ -113,3 +113,14 @@ def test_render_refuses_a_picture_larger_than_the_memory_available(tmp_path, cap
     [line] = messages(capsys.readouterr().err)
     assert "needs about 48" in line and "(48 GB for the picture), more than the 2 GB available" in line
     assert not (tmp_path / "a.png").exists()
+
+
+def test_under_mpiexec_every_rank_refuses_together(mpiexec, tmp_path):
+    path = _grid(tmp_path)
+    result = hybridvr("render", path, "--size", "6000x6000", "--samples", "10", "--max-memory", "1GB", "-o",
+                      tmp_path / "a.png", launcher=(mpiexec, "-n", "2"), env={"OMP_NUM_THREADS": "1"}, timeout=120)
+    assert result.returncode == 2, result.stderr  # not a hang: no rank went on into the render alone
+    errors = [line for line in messages(result.stderr) if line.startswith("hybridvr: error:")]
+    assert errors and all("the render needs about 4." in line and "1 GB --max-memory allows" in line
+                          for line in errors), result.stderr
+    assert not (tmp_path / "a.png").exists()
