@@ -371,3 +371,10 @@ def test_an_npz_of_another_program_and_a_misspelt_field(blob, tmp_path):
 def test_a_bad_size_is_one_line_not_a_usage_block(blob, tmp_path, size):
     _one_error(hybridvr("render", blob, "--size", size, "-o", tmp_path / "a.png"), f"--size '{size}': expected",
                before_any_work=True)
+
+
+def test_a_file_right_after_legend_is_one_line_that_says_so(blob, tmp_path):
+    _one_error(hybridvr("render", "--legend", blob, "-o", tmp_path / "a.png"), f"--legend '{blob}': expected inside "
+               "or outside", "give FILE first", before_any_work=True)
+    _one_error(hybridvr("render", blob, "--legend", "left"), "--legend 'left': expected inside or outside",
+               before_any_work=True)

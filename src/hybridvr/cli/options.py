@@ -195,7 +195,10 @@ def _legend(value):
         return "outside"
     if value is False or value in ("inside", "outside"):
         return value
-    raise _Bad("expected inside or outside (or, in a scene file, true or false)")
+    looks_like_a_file = isinstance(value, str) and ("." in value or "/" in value)
+    raise _Bad("expected inside or outside (or, in a scene file, true or false)"
+               + ("; a FILE right after --legend is taken for its placement: give FILE first" if looks_like_a_file
+                  else ""))
 
 
 def _view(value):
