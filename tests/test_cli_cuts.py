@@ -345,6 +345,22 @@ def test_categories_legend_lists_each_label(labels, tmp_path):
     assert first_tab10 in present  # muscle: the first palette colour
 
 
+def test_categories_legend_inside_keeps_the_size_and_covers_only_the_right_edge(labels, tmp_path):
+    """--legend inside with --categories: drawn over the picture's right edge as the colour
+    bar is; the picture left of the legend is the one without it, byte for byte."""
+    path, _ = labels
+    argv = ["render", str(path), "--interpolation", "nearest", "--categories", "1:bone,2:muscle,3:fat"]
+    size = ["--size", "200x96", "--samples", "32"]
+    plain = _run(tmp_path, argv, "plain.png", size)
+    inside = _run(tmp_path, [*argv, "--legend", "inside"], "inside.png", size)
+    assert inside.shape == plain.shape == (96, 200, 3)
+    changed = np.flatnonzero((inside != plain).any(axis=(0, 2)))
+    assert changed.size and changed[0] >= 100  # only the right edge holds the legend
+    present = {tuple(c) for c in inside[:, changed[0]:].reshape(-1, 3)}
+    tab10 = [(0.12156863, 0.46666667, 0.70588235), (1.0, 0.49803922, 0.05490196), (0.17254902, 0.62745098, 0.17254902)]
+    assert {tuple(int(round(255 * c)) for c in rgb) for rgb in tab10} <= present  # a swatch per label
+
+
 @pytest.mark.parametrize("value,message", [
     ("1:bone,x:fat", "label 'x' is not an integer"),
     ("1:bone,1:fat", "label 1 given twice"),

@@ -6,6 +6,7 @@ table leaving some out), several time steps; each rank reads only its piece; the
 renders them, under mpiexec -n 3 byte for byte as in one process."""
 
 import contextlib
+import json
 import os
 import subprocess
 import sys
@@ -627,6 +628,6 @@ def test_cli_render_under_mpiexec_equals_the_serial_image(row_file, tmp_path, mp
                              *common, "-o", str(parallel), "--stats"], capture_output=True, text=True, timeout=120,
                             env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert result.returncode == 0, result.stderr
-    assert "3 ranks" in result.stdout
+    assert "3 ranks" in result.stderr and len(json.loads(result.stdout)["ranks"]) == 3  # the table; the JSON alone
     image = np.load(serial)
     assert image[..., 3].max() > 0 and np.load(parallel).tobytes() == image.tobytes()

@@ -1,23 +1,18 @@
-"""The legend of ``--categories``: a swatch and the name of each label, under a title."""
+"""The legend of ``--categories``: a swatch and the name of each label, under a title, placed
+as the colour bar of :mod:`hybridvr.cli.legend` is (outside the data, or ``--legend inside``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-
-def _font(size):
-    from PIL import ImageFont
-
-    try:
-        return ImageFont.load_default(size=size)
-    except TypeError:  # Pillow < 10.1: the fixed bitmap font
-        return ImageFont.load_default()
+from .legend import _font, legend_band, text_colors
 
 
-def draw_category_legend(image, entries, title, *, outside=True, background=(0, 0, 0)):
+def draw_category_legend(image, entries, title, *, inside=False, background=(0, 0, 0)):
     """`image` ((H, W, 3) or (H, W, 4) uint8) with a legend of `entries` ([(label,
-    name, (r, g, b))]) at its right: on a band added to the canvas (`outside`, filled
-    with `background`, opaque) or drawn over the image's right edge.
+    name, (r, g, b))]) at its right, as :func:`hybridvr.cli.legend.draw_legend` places its
+    colour bar: on a band added to the canvas (filled with `background`, transparent in an
+    RGBA image), or `inside`, drawn over the image's right edge.
 
     Returns
     -------
@@ -27,8 +22,12 @@ def draw_category_legend(image, entries, title, *, outside=True, background=(0, 
     Examples
     --------
     >>> out, x0 = draw_category_legend(np.zeros((120, 100, 3), np.uint8), [(1, "bone", (1, 1, 1))], "label")
-    >>> out.shape[1] > 100, bool(out[:, :100].any()), x0 >= 100
+    >>> out.shape[1] > 100, bool(out[:, :100].any()), x0 == 100
     (True, False, True)
+    >>> out, x0 = draw_category_legend(np.zeros((120, 300, 3), np.uint8), [(1, "bone", (1, 1, 1))], "label",
+    ...                                inside=True)
+    >>> out.shape, bool(out[:, :x0].any()), bool(out[:, x0:].any())
+    ((120, 300, 3), False, True)
     """
     from PIL import Image, ImageDraw
 
@@ -46,20 +45,11 @@ def draw_category_legend(image, entries, title, *, outside=True, background=(0, 
     text_width = max(box(t)[2] for t in lines)
     band = margin + swatch + margin // 2 + text_width + margin
     band = max(band, box(title)[2] + 2 * margin)
-    out = np.array(image, copy=True)
-    if outside:
-        fill = np.zeros((height, band, channels), np.uint8)
-        fill[..., :3] = np.round(np.asarray(background, np.float64) * 255).astype(np.uint8)
-        if channels == 4:
-            fill[..., 3] = 255
-        out = np.concatenate([out, fill], axis=1)
-        x0 = width
-    else:
-        x0 = max(0, width - band)
+    out, x0 = legend_band(image, band, inside=inside, background=background)
     pil = Image.fromarray(out)
     draw = ImageDraw.Draw(pil)
     alpha = (255,) if channels == 4 else ()
-    white, black = (255, 255, 255) + alpha, (0, 0, 0) + alpha
+    white, black = text_colors(channels)
     y = margin
     draw.text((x0 + margin, y), title, font=font, fill=white, stroke_width=1, stroke_fill=black)
     y += line_height + margin // 2
@@ -71,4 +61,4 @@ def draw_category_legend(image, entries, title, *, outside=True, background=(0, 
         draw.text((x0 + margin + swatch + margin // 2, y), text, font=font, fill=white, stroke_width=1,
                   stroke_fill=black)
         y += line_height
-    return np.asarray(pil), x0
+    return np.asarray(pil), int(x0)

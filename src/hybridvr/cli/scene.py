@@ -13,7 +13,7 @@ from .transfer_function import _preset_source
 #: Options that may be given several times (argparse's append): a list of their values.
 REPEATABLE = ("clip_plane",)
 #: Scene-file keys whose relative paths are relative to the scene file's folder.
-PATH_KEYS = ("file", "camera", "colormap", "output", "save_camera")
+PATH_KEYS = ("file", "camera", "colormap", "output", "save_camera", "stats_json")
 
 
 def _read_scene(path, keys):
