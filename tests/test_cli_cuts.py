@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from _cli import messages
 import hybridvr
 from hybridvr import Camera, cli
 from hybridvr.cli import main
@@ -26,7 +27,7 @@ SMALL = ["--size", "32x28", "--samples", "48"]
 
 
 def _one_line_error(capsys, *fragments):
-    err = [line for line in capsys.readouterr().err.strip().splitlines() if not line.startswith("wrote ")]
+    err = messages(capsys.readouterr().err)
     assert len(err) == 1 and err[0].startswith("hybridvr: error:"), err
     for fragment in fragments:
         assert fragment in err[0], err
@@ -264,7 +265,7 @@ def test_axes_triad_in_the_lower_left_corner_points_along_the_world_axes(volume,
 
 def test_axes_and_a_npy_output(volume, tmp_path, capsys):
     assert main(["render", str(volume), "--axes", *SMALL, "-o", str(tmp_path / "x.npy")]) == 2
-    _one_line_error(capsys, "--axes: ", "PNG")
+    _one_line_error(capsys, "--axes: ", "drawn into images only (.png, .jpg, .tif)")
 
 
 # ---------------------------------------------------------------------------------------------
