@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from _cli import messages
 import hybridvr
 from hybridvr import Camera, cli
 from hybridvr.cli import main
@@ -26,7 +27,7 @@ SMALL = ["--size", "32x28", "--samples", "48"]
 
 
 def _one_line_error(capsys, *fragments):
-    err = [line for line in capsys.readouterr().err.strip().splitlines() if not line.startswith("wrote ")]
+    err = messages(capsys.readouterr().err)
     assert len(err) == 1 and err[0].startswith("hybridvr: error:"), err
     for fragment in fragments:
         assert fragment in err[0], err
@@ -264,7 +265,7 @@ def test_axes_triad_in_the_lower_left_corner_points_along_the_world_axes(volume,
 
 def test_axes_and_a_npy_output(volume, tmp_path, capsys):
     assert main(["render", str(volume), "--axes", *SMALL, "-o", str(tmp_path / "x.npy")]) == 2
-    _one_line_error(capsys, "--axes: ", "PNG")
+    _one_line_error(capsys, "--axes: ", "drawn into images only (.png, .jpg, .tif)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -343,6 +344,22 @@ def test_categories_legend_lists_each_label(labels, tmp_path):
     assert (0xE0, 0xE0, 0xA0) in present and (230, 204, 26) in present
     first_tab10 = tuple(int(round(255 * c)) for c in (0.12156863, 0.46666667, 0.70588235))
     assert first_tab10 in present  # muscle: the first palette colour
+
+
+def test_categories_legend_inside_keeps_the_size_and_covers_only_the_right_edge(labels, tmp_path):
+    """--legend inside with --categories: drawn over the picture's right edge as the colour
+    bar is; the picture left of the legend is the one without it, byte for byte."""
+    path, _ = labels
+    argv = ["render", str(path), "--interpolation", "nearest", "--categories", "1:bone,2:muscle,3:fat"]
+    size = ["--size", "200x96", "--samples", "32"]
+    plain = _run(tmp_path, argv, "plain.png", size)
+    inside = _run(tmp_path, [*argv, "--legend", "inside"], "inside.png", size)
+    assert inside.shape == plain.shape == (96, 200, 3)
+    changed = np.flatnonzero((inside != plain).any(axis=(0, 2)))
+    assert changed.size and changed[0] >= 100  # only the right edge holds the legend
+    present = {tuple(c) for c in inside[:, changed[0]:].reshape(-1, 3)}
+    tab10 = [(0.12156863, 0.46666667, 0.70588235), (1.0, 0.49803922, 0.05490196), (0.17254902, 0.62745098, 0.17254902)]
+    assert {tuple(int(round(255 * c)) for c in rgb) for rgb in tab10} <= present  # a swatch per label
 
 
 @pytest.mark.parametrize("value,message", [
