@@ -5,6 +5,7 @@
 
 #include "classify.h"
 #include "composite_slice.h"
+#include "footprint.h"
 #include "frame.h"
 #include "mesh_view.h"
 #include "sample_store.h"
@@ -69,6 +70,17 @@ class TileCompositor {
   bool finished() const { return active_ == 0; }
   /// Per tile pixel (y * kTileSize + x): slices >= this are not needed (0 once done).
   const int* ray_end() const { return rays_.ray_end; }
+  /// True when some ray of `rect` (pixels of the current tile) still composites a slice
+  /// in [first, last]: between its ray_begin (clip planes) and its ray_end (background
+  /// depth, clip planes, termination). Samples elsewhere would never be composited.
+  bool needs(const PixelRect& rect, int first, int last) const {
+    for (int y = rect.y0; y <= rect.y1; ++y)
+      for (int x = rect.x0; x <= rect.x1; ++x) {
+        const int p = (y - ty0_) * kTileSize + (x - tx0_);
+        if (rays_.ray_end[p] > first && rays_.ray_begin[p] <= last) return true;
+      }
+    return false;
+  }
   /// Writes the tile's pixels (colour not premultiplied, alpha) into rgba (H, W, 4).
   void finish(float* rgba) const;
   CompositeStats stats;

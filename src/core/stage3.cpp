@@ -91,8 +91,11 @@ void stage3_composite(const std::vector<const Stage3Work*>& works, const std::ve
           const PixelRect rect{std::max(fp.x0, part.x0), std::min(fp.x1, part.x1), std::max(fp.y0, part.y0),
                                std::min(fp.y1, part.y1)};
           if (rect.x0 > rect.x1 || rect.y0 > rect.y1) continue;
-          works[r.work]->sample(r.item, rect, std::max(fp.d0, w0), std::min(fp.d1, w1), compositor.ray_end(), store,
-                                counts);
+          const int d_first = std::max(fp.d0, w0), d_last = std::min(fp.d1, w1);
+          // Behind opaque rays (or outside clip planes) there is nothing to sample: skip
+          // the item before its setup, not sample by sample.
+          if (!compositor.needs(rect, d_first, d_last)) continue;
+          works[r.work]->sample(r.item, rect, d_first, d_last, compositor.ray_end(), store, counts);
         }
         if (fp.d1 > w1) active[kept++] = r;
       }
