@@ -79,8 +79,7 @@ def scene(tets, size, samples, shrink=1.0):
 
 
 def composite(store, frame, tables, works=None):
-    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table, tables.opacity_domain)
-    options = _core.CompositeOptions(transfer, unit_distance=0.04, early_termination=1.0)
+    options = _core.CompositeOptions(tables.core(), unit_distance=0.04, early_termination=1.0)
     if works is None:
         return _core.composite(store, frame.core, options)
     return _core.stage3_composite(works, store, frame.core, options)
@@ -145,11 +144,7 @@ def run_direct(args):
         return composite(store, frame, faint, works=[_core.direct_work([grid], [None], frame.core, basis)])
 
     t3, (_, s3) = best_seconds(stage3, args.repeat)
-    samples3 = int(s3["samples_written"])
-    sampling3 = max(t3 - t_comp * samples3 / max(composited, 1), 0.0)
-    rows.append({"phase": "direct stage 3 fused (sampling part)", "seconds": sampling3, "samples": samples3,
-                 "ns_per_sample": 1e9 * sampling3 / max(samples3, 1), "budget_ns": 2.0,
-                 "fused_seconds": t3, "ns_per_sample_all_in": 1e9 * t3 / max(samples3, 1)})
+    rows.append(fused_sampling_row("direct stage 3 fused (sampling part)", t3, s3, t_comp, composited, 2.0))
 
     # Zero opacity over the lower 40 % of the range (the issue's own opacity, 0 at the
     # minimum only, leaves no brick transparent), then up to 0.9.
@@ -161,6 +156,16 @@ def run_direct(args):
                  "budget_ns": 2.0, "elements": int(s_issue["elements_sampled"]),
                  "elements_transparent": int(s_issue.get("elements_transparent", 0))})
     return rows
+
+
+def fused_sampling_row(phase, fused_seconds, stats, composite_seconds, composited, budget_ns):
+    """A fused stage 3's sampling part: its seconds less the compositing of as many
+    samples, at the rate the compositing phase measured alone."""
+    samples = int(stats["samples_written"])
+    sampling = max(fused_seconds - composite_seconds * samples / max(composited, 1), 0.0)
+    return {"phase": phase, "seconds": sampling, "samples": samples, "ns_per_sample": 1e9 * sampling / max(samples, 1),
+            "budget_ns": budget_ns, "fused_seconds": fused_seconds,
+            "ns_per_sample_all_in": 1e9 * fused_seconds / max(samples, 1)}
 
 
 def run(args):
@@ -195,11 +200,7 @@ def run(args):
         return composite(store, frame, tables, works=[_core.raster_work(arrays, frame.core, everything)])
 
     t3, (_, s3) = best_seconds(stage3, args.repeat)
-    samples3 = int(s3["samples_written"])
-    sampling3 = max(t3 - t_comp * samples3 / max(composited, 1), 0.0)
-    rows.append({"phase": "raster stage 3 fused (sampling part)", "seconds": sampling3, "samples": samples3,
-                 "ns_per_sample": 1e9 * sampling3 / max(samples3, 1), "budget_ns": 3.0,
-                 "fused_seconds": t3, "ns_per_sample_all_in": 1e9 * t3 / max(samples3, 1)})
+    rows.append(fused_sampling_row("raster stage 3 fused (sampling part)", t3, s3, t_comp, composited, 3.0))
 
     # Per-element setup: the same mesh seen from far away (about a sample per element).
     far_frame, _, far_arrays, _ = scene(args.tets, args.size, args.samples, shrink=12.0)

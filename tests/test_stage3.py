@@ -12,8 +12,7 @@ W, H, S = 40, 32, 150
 
 
 def composite(store, frame, tables, works=None, tiles=None, **kernel):
-    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table, tables.opacity_domain)
-    options = _core.CompositeOptions(transfer, unit_distance=0.05, early_termination=0.995, **kernel)
+    options = _core.CompositeOptions(tables.core(), unit_distance=0.05, early_termination=0.995, **kernel)
     if works is None:
         return _core.composite(store, frame.core, options, tiles)
     return _core.stage3_composite(works, store, frame.core, options, tiles)

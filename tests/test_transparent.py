@@ -37,9 +37,7 @@ def render_core(frame, tables, arrays, large, skip):
     deferred, stats, footprints = _core.rasterize_stage1(
         store, arrays, frame.core, large, False, tables.opacity_table, tables.opacity_domain, 0, 0,
         skip_transparent=skip)
-    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table,
-                                    tables.opacity_domain)
-    options = _core.CompositeOptions(transfer, unit_distance=0.05)
+    options = _core.CompositeOptions(tables.core(), unit_distance=0.05)
     works = [_core.raster_work(arrays, frame.core, deferred, footprints)]
     rgba, composite_stats = _core.stage3_composite(works, store, frame.core, options)
     return rgba, stats, composite_stats, deferred

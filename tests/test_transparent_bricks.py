@@ -46,9 +46,7 @@ def render_core(values, tables, large, skip):
     store = _core.SampleStore(W, H, S, 1)
     deferred, stats = _core.direct_stage1(store, arrays, frame.core, basis, large, tables.opacity_table,
                                           tables.opacity_domain, 0, skip_transparent=skip)
-    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table,
-                                    tables.opacity_domain)
-    options = _core.CompositeOptions(transfer, unit_distance=0.05)
+    options = _core.CompositeOptions(tables.core(), unit_distance=0.05)
     works = [_core.direct_work([arrays], [deferred], frame.core, basis)]
     rgba, composite_stats = _core.stage3_composite(works, store, frame.core, options)
     return rgba, stats, composite_stats, deferred
@@ -136,9 +134,7 @@ def test_the_opacity_channel_decides_with_two_fields():
     reference = np.full(3, -1.0)
     arrays = _core.GridArrays(*(c - r for r in reference), [colour_values, opacity_values], [True, True],
                               [True, True, True])
-    transfer = _core.TransferTables(tables.color_table, tables.color_domain, tables.opacity_table,
-                                    tables.opacity_domain)
-    options = _core.CompositeOptions(transfer, unit_distance=0.05, opacity_channel=1)
+    options = _core.CompositeOptions(tables.core(), unit_distance=0.05, opacity_channel=1)
     images, counts = [], []
     for skip in (False, True):
         store = _core.SampleStore(W, H, S, 2)

@@ -46,12 +46,10 @@ class Scene:
     @functools.cached_property
     def composite_options(self):
         """The core's CompositeOptions of this frame (tables, channels, kernel), made once."""
-        tables = _core.TransferTables(self.tables.color_table, self.tables.color_domain, self.tables.opacity_table,
-                                      self.tables.opacity_domain)
         kernel = {} if self.kernel is None else dict(
             weight_channel=len(self.field_specs), fade_weight=self.kernel["fade_weight"],
             value_offsets=list(self.kernel["offsets"]))
-        return _core.CompositeOptions(tables, color_channel=0, opacity_channel=self.opacity_channel,
+        return _core.CompositeOptions(self.tables.core(), color_channel=0, opacity_channel=self.opacity_channel,
                                       unit_distance=self.unit_distance, early_termination=self.early_termination,
                                       background_depth=self.background_depth, slice_range=self.slice_range,
                                       **kernel)

@@ -175,6 +175,12 @@ class TransferTables:
     opacity_table: np.ndarray
     opacity_domain: tuple
 
+    def core(self):
+        """The tables as the compiled core classifies with them (a ``_core.TransferTables``)."""
+        from hybridvr import _core
+
+        return _core.TransferTables(self.color_table, self.color_domain, self.opacity_table, self.opacity_domain)
+
 
 class TransferFunction:
     """Colour and opacity as piecewise-linear functions of the data value.
